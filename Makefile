@@ -1,0 +1,30 @@
+# Set-up and entry points. `make demo` and `make test` do all set-up on a fresh clone.
+SHELL := /bin/bash
+VENV ?= .venv
+# lerobot 0.6 needs Python 3.12; the pyenv-managed interpreter is used when the shim is not active.
+PYTHON312 ?= $(shell for p in python3.12 /root/.pyenv/versions/3.12*/bin/python3.12 /usr/bin/python3.12 /usr/local/bin/python3.12; do \
+	if command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; then echo $$p; break; fi; done)
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export HF_HUB_OFFLINE := 1
+export HF_DATASETS_OFFLINE := 1
+
+.PHONY: install demo test clean
+
+$(STAMP): pyproject.toml
+	@test -n "$(PYTHON312)" || { echo "error: python3.12 not found (lerobot 0.6 requires Python 3.12)"; exit 2; }
+	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/r2rdreamer demo --out demo_output
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(VENV) demo_output

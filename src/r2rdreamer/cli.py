@@ -1,0 +1,50 @@
+"""The ``r2rdreamer`` command.
+
+Exit codes: 0 success; 2 bad input or configuration (one line on stderr naming the file or
+field, no traceback); 1 internal error (traceback); 130 interrupted. Sub-commands live in
+``r2rdreamer.commands``; each module there exposes ``register(subparsers)`` which adds its
+parser and sets ``handler``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from r2rdreamer import __version__
+from r2rdreamer.errors import InputError
+
+COMMAND_MODULES = ("r2rdreamer.commands.dataset", "r2rdreamer.commands.demo")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, like every other bad input
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="r2rdreamer", description="3D-aware augmentation of RGB-D robot demonstrations.")
+    parser.add_argument("--version", action="version", version=f"r2rdreamer {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

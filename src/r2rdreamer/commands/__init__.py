@@ -1,0 +1,1 @@
+"""Sub-commands of the ``r2rdreamer`` CLI, one module per domain."""

@@ -1,0 +1,318 @@
+"""LeRobot v3.0 datasets, through the real ``lerobot`` library (0.6.x).
+
+Features we write (camera ``<cam>``, see ``docs/formats.md``):
+
+* ``observation.images.<cam>``  RGB video
+* ``observation.depth.<cam>``   depth-map video (``info.is_depth_map``; 12-bit lossless HEVC,
+  linear quantisation over ``[0, depth_max]``: 1 mm steps for the default 4.095 m)
+* ``observation.masks.<cam>``   uint16 label image (lossless PNG inside the parquet files)
+* ``observation.cameras.<cam>.T_world_cam`` flattened 4x4, only for moving cameras
+* ``observation.state``         joint positions + gripper command
+* ``observation.ee_pose``       x, y, z, qx, qy, qz, qw of ``T_world_ee``
+* ``action``                    laid out as the episode's ``ActionSpec``
+
+Calibration, robot, action layout, object names and per-episode provenance go in the sidecar
+``meta/r2rdreamer.json`` (lerobot drops unknown keys of ``meta/info.json``). A dataset without
+the sidecar is read with the user's ``--calibration`` file (same schema).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from r2rdreamer.actions import ActionSpec
+from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.geometry import matrix_from_pos_quat, pos_quat_from_matrix
+from r2rdreamer.io.base import DatasetReader, atomic_output, captured_native_stderr
+from r2rdreamer.io.lerobot_frames import MaskColumnFrames, VideoFrames
+from r2rdreamer.io.metadata import DatasetMeta, camera_calibration, load_structured_file
+
+SIDECAR = "meta/r2rdreamer.json"
+DEFAULT_DEPTH_MAX_M = 4.095  # 4095 12-bit codes -> exactly 1 mm per step
+RGB_PREFIX, DEPTH_PREFIX, MASK_PREFIX = "observation.images.", "observation.depth.", "observation.masks."
+STATE_KEY, EE_KEY, ACTION_KEY = "observation.state", "observation.ee_pose", "action"
+
+
+def _pose_key(cam: str) -> str:
+    return f"observation.cameras.{cam}.T_world_cam"
+
+
+def is_lerobot_dataset(path: Path) -> bool:
+    return (path / "meta" / "info.json").is_file()
+
+
+def _quiet_lerobot() -> None:
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+    for name in ("lerobot", "torchcodec", "datasets"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
+class LeRobotReader(DatasetReader):
+    format_name = "lerobot"
+
+    def __init__(self, path: Path, calibration: DatasetMeta | None = None) -> None:
+        super().__init__(path)
+        if not is_lerobot_dataset(self.path):
+            raise InputError("not a LeRobot dataset (no meta/info.json)", str(self.path))
+        _quiet_lerobot()
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        try:
+            self.ds = LeRobotDataset(f"local/{self.path.name}", root=self.path, video_backend="pyav",
+                                     return_uint8=True, depth_output_unit="m")
+            self.hf = self.ds.hf_dataset
+        except Exception as err:  # lerobot/pyarrow/datasets raise many types for damaged files
+            raise InputError(f"cannot load LeRobot dataset ({type(err).__name__}: {_first_line(err)})",
+                             str(self.path)) from None
+        if self.ds.meta.total_episodes == 0 or self.hf is None or len(self.hf) == 0:
+            raise InputError("dataset has zero episodes", str(self.path))
+        sidecar_path = self.path / SIDECAR
+        sidecar = DatasetMeta()
+        if sidecar_path.is_file():
+            with input_context(sidecar_path):
+                sidecar = DatasetMeta.from_dict(load_structured_file(sidecar_path), ("lerobot",))
+        self.has_sidecar = sidecar_path.is_file()
+        self.meta = sidecar.merged(calibration)
+        self.layout: dict[str, Any] = dict(self.meta.extra.get("lerobot") or {})
+        self.camera_keys = self._camera_keys()
+
+    def __len__(self) -> int:
+        return int(self.ds.meta.total_episodes)
+
+    def extra_info(self) -> dict[str, str]:
+        info = self.ds.meta.info
+        return {"codebase_version": str(info.get("codebase_version")),
+                "features": ", ".join(k for k in self.ds.meta.features if not k.startswith(("timestamp", "frame_", "episode_", "index", "task_"))),
+                "sidecar": "yes" if self.has_sidecar else "no (calibration only from --calibration)"}
+
+    def _camera_keys(self) -> dict[str, dict[str, str]]:
+        """Camera name -> {rgb, depth, masks} feature keys, from the metadata or by naming convention."""
+        features = self.ds.meta.features
+        depth_keys = set(self.ds.meta.depth_keys)
+        rgb_keys = [k for k in self.ds.meta.camera_keys if k not in depth_keys and k not in _mask_keys(features)]
+        cams: dict[str, dict[str, str]] = {}
+        for key in rgb_keys:
+            name = key.rsplit(".", 1)[-1]
+            entry = {"rgb": key}
+            for d in depth_keys:
+                if d.rsplit(".", 1)[-1].removesuffix("_depth") == name:
+                    entry["depth"] = d
+            if MASK_PREFIX + name in features:
+                entry["masks"] = MASK_PREFIX + name
+            cams[name] = entry
+        for name, cal in self.meta.cameras.items():
+            cams[name] = {**cams.get(name, {}), **cal.keys}
+            for role, key in cams[name].items():
+                if key not in features:
+                    raise InputError(f"feature {key!r} not in the dataset", f"cameras.{name}.{role}_key")
+        if not cams:
+            raise InputError("dataset has no RGB camera feature", str(self.path))
+        return cams
+
+    def episode(self, index: int) -> Episode:
+        with input_context(f"{self.path}: episode {index}"):
+            ep_meta = self.ds.meta.episodes[index]
+            lo, hi = int(ep_meta["dataset_from_index"]), int(ep_meta["dataset_to_index"])
+            if hi <= lo:
+                raise InputError("episode is empty (0 frames)")
+            rows = self.hf.select(range(lo, hi)).with_format("numpy")
+            columns = self._numeric_columns(rows)
+            timestamps = np.asarray(columns["timestamp"], dtype=np.float64).reshape(-1)
+            cameras = {name: self._camera(name, keys, index, ep_meta, timestamps, rows, columns)
+                       for name, keys in self.camera_keys.items()}
+            robot = self._robot(columns, hi - lo)
+            actions = np.asarray(columns[ACTION_KEY], dtype=np.float64) if ACTION_KEY in columns else np.zeros((hi - lo, 0))
+            spec = self.meta.action_spec or ActionSpec(kind="unspecified", dim=max(1, actions.shape[1]))
+            info = self._episode_info(index)
+            return Episode(
+                episode_id=str(info.get("episode_id", f"episode_{index:06d}")),
+                task=str((ep_meta.get("tasks") or [""])[0]),
+                fps=float(self.ds.meta.fps),
+                cameras=cameras,
+                robot=robot,
+                actions=actions,
+                action_spec=spec,
+                object_names=self.meta.object_names,
+                provenance=Provenance.from_dict(info.get("provenance")),
+            )
+
+    def _numeric_columns(self, rows: Any) -> dict[str, np.ndarray]:
+        """Non-image columns of ``rows`` as ``(n, *shape)`` arrays (images stay lazy)."""
+        features = self.ds.meta.features
+        keys = [k for k in rows.column_names if features.get(k, {}).get("dtype") not in ("image", "video")]
+        table = rows.select_columns(keys)[:]
+        n = len(rows)
+        return {k: np.asarray(table[k]).reshape((n, *features[k]["shape"])) if k in features else np.asarray(table[k])
+                for k in keys}
+
+    def _episode_info(self, index: int) -> dict[str, Any]:
+        episodes = self.layout.get("episodes") or []
+        return episodes[index] if index < len(episodes) else {}
+
+    def _camera(self, name, keys, index, ep_meta, timestamps, rows, columns) -> CameraStream:
+        cal = self.meta.cameras.get(name)
+        T = cal.T_world_cam if cal else None
+        if _pose_key(name) in columns:
+            T = np.asarray(columns[_pose_key(name)], dtype=np.float64).reshape(-1, 4, 4)
+
+        def video(key: str) -> VideoFrames:
+            path = self.path / self.ds.meta.get_video_file_path(index, key)
+            offset = float(ep_meta[f"videos/{key}/from_timestamp"])
+            feature = self.ds.meta.features[key]
+            return VideoFrames(path, timestamps + offset, tuple(feature["shape"]), key in self.ds.meta.depth_keys,
+                               feature.get("info") or {}, self.ds.tolerance_s)
+
+        with input_context(f"cameras.{name}"):
+            return CameraStream(
+                name=name,
+                rgb=video(keys["rgb"]),
+                K=cal.K if cal else None,
+                T_world_cam=T,
+                depth=video(keys["depth"]) if "depth" in keys else None,
+                masks=MaskColumnFrames(rows, keys["masks"], tuple(self.ds.meta.features[keys["masks"]]["shape"][:2]))
+                if "masks" in keys else None,
+            )
+
+    def _robot(self, columns: dict[str, Any], n: int) -> RobotStream:
+        layout = self.layout
+        desc = self.meta.robot or RobotDescription()
+        state_key = layout.get("state_key", STATE_KEY)
+        state = np.asarray(columns[state_key], dtype=np.float64) if state_key in columns else np.zeros((n, 0))
+        gi = layout.get("gripper_index")
+        joints = layout.get("joint_indices", [i for i in range(state.shape[1]) if i != gi])
+        q = state[:, joints]
+        grip = None
+        if gi is not None:
+            open_v, closed_v = layout.get("gripper_range", [0.0, 1.0])
+            grip = np.clip((state[:, gi] - open_v) / (closed_v - open_v), 0.0, 1.0)
+        ee_key = layout.get("ee_pose_key", EE_KEY)
+        T_ee = None
+        if ee_key in columns:
+            ee = np.asarray(columns[ee_key], dtype=np.float64)
+            T_ee = matrix_from_pos_quat(ee[:, :3], ee[:, 3:7])
+        with input_context(state_key):
+            return RobotStream(desc, q, T_ee, grip)
+
+
+def _mask_keys(features: dict[str, Any]) -> set[str]:
+    return {k for k in features if k.startswith(MASK_PREFIX)}
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return text.splitlines()[0] if text else ""
+
+
+def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,
+                  depth_max: float = DEFAULT_DEPTH_MAX_M) -> int:
+    """Write episodes with ``LeRobotDataset.create / add_frame / save_episode / finalize``.
+
+    Depth beyond ``depth_max`` metres is stored as invalid (0), never clipped to a wrong value.
+    Returns the number of episodes written.
+    """
+    _quiet_lerobot()
+    from lerobot.configs.video import DepthEncoderConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    dst = Path(dst)
+    ds = None
+    first: Episode | None = None
+    ep_infos: list[dict[str, Any]] = []
+    with atomic_output(dst, overwrite) as tmp:
+        for ep in episodes:
+            if ds is None:
+                first = ep
+                fps = _int_fps(ep.fps)
+                ds = LeRobotDataset.create(
+                    repo_id or f"local/{dst.name}", fps=fps, features=_features(ep), root=tmp, use_videos=True,
+                    video_backend="pyav", robot_type=ep.robot.description.name,
+                    depth_encoder=DepthEncoderConfig(depth_min=0.0, depth_max=depth_max, use_log=False,
+                                                     extra_options={"x265-params": "lossless=1:log-level=error"}),
+                )
+            _check_compatible(first, ep)
+            for frame in _frames(ep, depth_max):
+                ds.add_frame(frame)
+            with captured_native_stderr():
+                ds.save_episode()
+            ep_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict()})
+        if ds is None or first is None:
+            raise InputError("no episodes to write", str(dst))
+        with captured_native_stderr():
+            ds.finalize()
+        meta = DatasetMeta(
+            cameras={n: camera_calibration(c) for n, c in first.cameras.items() if c.is_static},
+            robot=first.robot.description, action_spec=first.action_spec, object_names=first.object_names,
+            extra={"lerobot": {"state_key": STATE_KEY, "joint_indices": list(range(first.robot.joint_positions.shape[1])),
+                               "gripper_index": first.robot.joint_positions.shape[1] if first.robot.gripper is not None else None,
+                               "ee_pose_key": EE_KEY, "episodes": ep_infos}},
+        )
+        (tmp / SIDECAR).write_text(json.dumps({"format_version": 1, **meta.to_dict()}, indent=1))
+    return len(ep_infos)
+
+
+def _int_fps(fps: float) -> int:
+    if abs(fps - round(fps)) > 1e-6:
+        raise InputError(f"LeRobot datasets need an integer fps, got {fps}", "fps")
+    return int(round(fps))
+
+
+def _features(ep: Episode) -> dict[str, dict[str, Any]]:
+    hwc = ["height", "width", "channels"]
+    feats: dict[str, dict[str, Any]] = {}
+    for name, cam in ep.cameras.items():
+        w, h = cam.image_size
+        feats[RGB_PREFIX + name] = {"dtype": "video", "shape": (h, w, 3), "names": hwc}
+        if cam.depth is not None:
+            feats[DEPTH_PREFIX + name] = {"dtype": "video", "shape": (h, w, 1), "names": hwc, "info": {"is_depth_map": True}}
+        if cam.masks is not None:
+            feats[MASK_PREFIX + name] = {"dtype": "image", "shape": (h, w, 1), "names": hwc}
+        if not cam.is_static:
+            feats[_pose_key(name)] = {"dtype": "float32", "shape": (16,), "names": None}
+    joint_names = list(ep.robot.description.joint_names) or [f"joint_{i}" for i in range(ep.robot.joint_positions.shape[1])]
+    state_names = joint_names + (["gripper"] if ep.robot.gripper is not None else [])
+    feats[STATE_KEY] = {"dtype": "float32", "shape": (len(state_names),), "names": state_names}
+    if ep.robot.T_world_ee is not None:
+        feats[EE_KEY] = {"dtype": "float32", "shape": (7,), "names": ["x", "y", "z", "qx", "qy", "qz", "qw"]}
+    feats[ACTION_KEY] = {"dtype": "float32", "shape": (ep.action_spec.size,), "names": list(ep.action_spec.names)}
+    return feats
+
+
+def _check_compatible(first: Episode, ep: Episode) -> None:
+    if _features(first) != _features(ep) or first.fps != ep.fps:
+        raise InputError("episode has different cameras, image sizes, state or action layout than the first "
+                         "episode; one LeRobot dataset needs one layout", f"episode {ep.episode_id}")
+
+
+def _frames(ep: Episode, depth_max: float) -> Iterable[dict[str, Any]]:
+    pos_quat = None
+    if ep.robot.T_world_ee is not None:
+        pos, quat = pos_quat_from_matrix(ep.robot.T_world_ee)
+        pos_quat = np.concatenate([pos, quat], axis=1).astype(np.float32)
+    state = ep.robot.joint_positions
+    if ep.robot.gripper is not None:
+        state = np.concatenate([state, ep.robot.gripper[:, None]], axis=1)
+    state = state.astype(np.float32)
+    actions = ep.actions.astype(np.float32)
+    for t in range(ep.num_frames):
+        frame: dict[str, Any] = {"task": ep.task, STATE_KEY: state[t], ACTION_KEY: actions[t]}
+        if pos_quat is not None:
+            frame[EE_KEY] = pos_quat[t]
+        for name, cam in ep.cameras.items():
+            frame[RGB_PREFIX + name] = np.ascontiguousarray(cam.rgb[t])
+            if cam.depth is not None:
+                d = cam.depth[t]
+                frame[DEPTH_PREFIX + name] = np.where(d <= depth_max, d, 0.0).astype(np.float32)[..., None]
+            if cam.masks is not None:
+                frame[MASK_PREFIX + name] = cam.mask(t)[..., None]
+            if not cam.is_static:
+                frame[_pose_key(name)] = cam.T_world_cam[t].reshape(16).astype(np.float32)
+        yield frame

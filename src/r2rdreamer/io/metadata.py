@@ -1,0 +1,196 @@
+"""JSON metadata shared by the formats: calibration, robot, action layout, objects.
+
+The same schema serves three purposes: our LeRobot sidecar (``meta/r2rdreamer.json``), the
+``episode.json`` of the folder format, and a user's calibration file (YAML or JSON) passed
+with ``--calibration`` for datasets we did not write. See ``docs/formats.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from r2rdreamer.actions import ActionSpec
+from r2rdreamer.episode import CameraStream, Episode, RobotDescription
+from r2rdreamer.errors import InputError, input_context
+
+
+def as_matrix(value: Any, shape: tuple[int, ...], field_name: str) -> np.ndarray:
+    """Parse a nested list into a float64 array of ``shape`` (-1 = any length)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("is not a numeric array", field_name) from None
+    if arr.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
+        raise InputError(f"must have shape {want}, got {arr.shape}", field_name)
+    return arr
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    """Calibration of one camera. ``T_world_cam`` is ``(4, 4)`` (static) or ``(T, 4, 4)``."""
+
+    K: np.ndarray | None = None
+    T_world_cam: np.ndarray | None = None
+    keys: dict[str, str] = field(default_factory=dict)  # LeRobot feature keys: rgb/depth/masks
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {}
+        if self.K is not None:
+            d["K"] = np.asarray(self.K).tolist()
+        if self.T_world_cam is not None:
+            d["T_world_cam"] = np.asarray(self.T_world_cam).tolist()
+        d.update({f"{k}_key": v for k, v in self.keys.items()})
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], where: str) -> "CameraCalibration":
+        if not isinstance(d, dict):
+            raise InputError("must be a mapping", where)
+        allowed = {"K", "T_world_cam", "rgb_key", "depth_key", "masks_key", "width", "height"}
+        unknown = sorted(set(d) - allowed)
+        if unknown:
+            raise InputError(f"unknown key {unknown[0]!r}", where)
+        K = as_matrix(d["K"], (3, 3), f"{where}.K") if "K" in d else None
+        T = None
+        if "T_world_cam" in d:
+            T = np.asarray(d["T_world_cam"], dtype=np.float64)
+            T = as_matrix(T, (4, 4) if T.ndim == 2 else (-1, 4, 4), f"{where}.T_world_cam")
+        keys = {k[:-4]: str(d[k]) for k in ("rgb_key", "depth_key", "masks_key") if k in d}
+        return cls(K, T, keys)
+
+
+@dataclass(frozen=True)
+class DatasetMeta:
+    """Dataset-level metadata: per-camera calibration, robot, action layout, object names.
+
+    ``extra`` holds format-specific mappings (e.g. LeRobot state columns) verbatim.
+    """
+
+    cameras: dict[str, CameraCalibration] = field(default_factory=dict)
+    robot: RobotDescription | None = None
+    action_spec: ActionSpec | None = None
+    object_names: dict[int, str] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"cameras": {n: c.to_dict() for n, c in self.cameras.items()}}
+        if self.robot is not None:
+            d["robot"] = self.robot.to_dict()
+        if self.action_spec is not None:
+            d["action_spec"] = self.action_spec.to_dict()
+        d["objects"] = {str(k): v for k, v in sorted(self.object_names.items())}
+        d.update(self.extra)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], extra_keys: tuple[str, ...] = ()) -> "DatasetMeta":
+        if not isinstance(d, dict):
+            raise InputError("metadata must be a mapping")
+        allowed = {"cameras", "robot", "action_spec", "objects", "format_version", *extra_keys}
+        unknown = sorted(set(d) - allowed)
+        if unknown:
+            raise InputError(f"unknown key {unknown[0]!r}")
+        cams_raw = d.get("cameras") or {}
+        if not isinstance(cams_raw, dict):
+            raise InputError("must map camera names to calibrations", "cameras")
+        cameras = {str(n): CameraCalibration.from_dict(c or {}, f"cameras.{n}") for n, c in cams_raw.items()}
+        with input_context("robot"):
+            robot = RobotDescription.from_dict(d["robot"]) if d.get("robot") else None
+        spec = ActionSpec.from_dict(d["action_spec"]) if d.get("action_spec") else None
+        objects = parse_object_names(d.get("objects") or {})
+        extra = {k: d[k] for k in extra_keys if k in d}
+        return cls(cameras, robot, spec, objects, extra)
+
+    def merged(self, override: "DatasetMeta | None") -> "DatasetMeta":
+        """This metadata with every field that ``override`` sets replaced by its value."""
+        if override is None:
+            return self
+        cameras = dict(self.cameras)
+        for name, cal in override.cameras.items():
+            base = cameras.get(name, CameraCalibration())
+            cameras[name] = CameraCalibration(
+                cal.K if cal.K is not None else base.K,
+                cal.T_world_cam if cal.T_world_cam is not None else base.T_world_cam,
+                {**base.keys, **cal.keys},
+            )
+        return DatasetMeta(
+            cameras,
+            override.robot or self.robot,
+            override.action_spec or self.action_spec,
+            override.object_names or self.object_names,
+            {**self.extra, **override.extra},
+        )
+
+
+def parse_object_names(raw: Any) -> dict[int, str]:
+    if not isinstance(raw, dict):
+        raise InputError("must map label ids to names", "objects")
+    try:
+        return {int(k): str(v) for k, v in raw.items()}
+    except ValueError:
+        raise InputError("label ids must be integers", "objects") from None
+
+
+def load_structured_file(path: Path) -> dict[str, Any]:
+    """Read a YAML or JSON mapping, raising ``InputError`` naming the file on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("file not found", str(path))
+    try:
+        text = path.read_text()
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, yaml.YAMLError) as err:
+        raise InputError(f"cannot parse: {str(err).splitlines()[0]}", str(path)) from None
+    if not isinstance(data, dict):
+        raise InputError("must contain a mapping at top level", str(path))
+    return data
+
+
+def load_calibration(path: Path, extra_keys: tuple[str, ...] = ("lerobot",)) -> DatasetMeta:
+    """Load a user calibration file (YAML/JSON, same schema as our sidecar)."""
+    with input_context(path):
+        return DatasetMeta.from_dict(load_structured_file(path), extra_keys)
+
+
+def apply_meta(episode: Episode, meta: DatasetMeta | None) -> Episode:
+    """Return ``episode`` with the calibration, robot, action layout and names that ``meta`` sets."""
+    if meta is None:
+        return episode
+    cameras = {}
+    for name, cam in episode.cameras.items():
+        cal = meta.cameras.get(name)
+        if cal is None:
+            cameras[name] = cam
+            continue
+        with input_context(f"cameras.{name}"):
+            cameras[name] = CameraStream(
+                name, cam.rgb,
+                cal.K if cal.K is not None else cam.K,
+                cal.T_world_cam if cal.T_world_cam is not None else cam.T_world_cam,
+                cam.depth, cam.masks,
+            )
+    robot = episode.robot
+    if meta.robot is not None:
+        robot = replace(robot, description=meta.robot)
+    return replace(
+        episode,
+        cameras=cameras,
+        robot=robot,
+        action_spec=meta.action_spec or episode.action_spec,
+        object_names=meta.object_names or episode.object_names,
+    )
+
+
+def camera_calibration(cam: CameraStream) -> CameraCalibration:
+    """Calibration of ``cam`` with a single ``(4, 4)`` pose when the camera is static."""
+    T = cam.T_world_cam
+    if T is not None and cam.is_static:
+        T = T[0]
+    return CameraCalibration(cam.K, T)
