@@ -83,11 +83,13 @@ def _remove(path: Path) -> None:
 
 
 @contextmanager
-def captured_native_stderr() -> Iterator[None]:
+def captured_native_stderr(replay_on_error: bool = True) -> Iterator[None]:
     """Hold back what native code (x265, SVT-AV1, FFmpeg) writes to file descriptor 2.
 
-    Encoders print banners and thread warnings straight to the process's stderr; the CLI's
-    contract is one line per error, so the text is dropped on success and replayed on failure.
+    Encoders and decoders print banners and warnings straight to the process's stderr; the
+    CLI's contract is one line per error, so the text is dropped on success and, when
+    ``replay_on_error``, replayed if the block raises (callers that turn the failure into an
+    ``InputError`` pass False: their message already says what broke).
     """
     sys.stderr.flush()
     saved = os.dup(2)
@@ -102,6 +104,6 @@ def captured_native_stderr() -> Iterator[None]:
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-            if failed:
+            if failed and replay_on_error:
                 buf.seek(0)
                 sys.stderr.write(buf.read()[-4000:].decode(errors="replace"))

@@ -52,8 +52,13 @@ def is_lerobot_dataset(path: Path) -> bool:
 def _quiet_lerobot() -> None:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-    for name in ("lerobot", "torchcodec", "datasets"):
+    for name in ("lerobot", "torchcodec"):
         logging.getLogger(name).setLevel(logging.ERROR)
+    # datasets logs a damaged parquet file at ERROR level before raising; we report it ourselves.
+    import datasets
+
+    datasets.logging.set_verbosity(logging.CRITICAL)
+    logging.getLogger("datasets").setLevel(logging.CRITICAL)
 
 
 class LeRobotReader(DatasetReader):
@@ -71,8 +76,9 @@ class LeRobotReader(DatasetReader):
                                      return_uint8=True, depth_output_unit="m")
             self.hf = self.ds.hf_dataset
         except Exception as err:  # lerobot/pyarrow/datasets raise many types for damaged files
-            raise InputError(f"cannot load LeRobot dataset ({type(err).__name__}: {_first_line(err)})",
-                             str(self.path)) from None
+            broken = _first_unreadable_parquet(self.path)
+            where = f"{self.path}: {broken.relative_to(self.path)}" if broken else str(self.path)
+            raise InputError(f"cannot load LeRobot dataset ({_root_cause(err)})", where) from None
         if self.ds.meta.total_episodes == 0 or self.hf is None or len(self.hf) == 0:
             raise InputError("dataset has zero episodes", str(self.path))
         sidecar_path = self.path / SIDECAR
@@ -207,9 +213,24 @@ def _mask_keys(features: dict[str, Any]) -> set[str]:
     return {k for k in features if k.startswith(MASK_PREFIX)}
 
 
-def _first_line(err: BaseException) -> str:
+def _first_unreadable_parquet(root: Path) -> Path | None:
+    """The first parquet file under ``root`` whose footer cannot be read, if any."""
+    import pyarrow.parquet as pq
+
+    for path in sorted(root.rglob("*.parquet")):
+        try:
+            pq.read_metadata(path)
+        except Exception:  # pyarrow raises ArrowInvalid / OSError for damaged files
+            return path
+    return None
+
+
+def _root_cause(err: BaseException) -> str:
+    """``Type: first line`` of the innermost exception in ``err``'s cause chain."""
+    while (err.__cause__ or err.__context__) is not None:
+        err = err.__cause__ or err.__context__
     text = str(err).strip()
-    return text.splitlines()[0] if text else ""
+    return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"
 
 
 def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,

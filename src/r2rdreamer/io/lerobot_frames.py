@@ -14,6 +14,7 @@ import numpy as np
 
 from r2rdreamer.errors import InputError
 from r2rdreamer.frames import Frames
+from r2rdreamer.io.base import captured_native_stderr
 
 CHUNK = 16
 
@@ -60,8 +61,9 @@ class VideoFrames(Frames):
 
         ts = self.timestamps[start:stop].tolist()
         try:
-            frames = decode_video_frames(self.path, ts, self.tolerance_s, "pyav", return_uint8=True,
-                                         is_depth=self.is_depth)
+            with captured_native_stderr(replay_on_error=False):
+                frames = decode_video_frames(self.path, ts, self.tolerance_s, "pyav", return_uint8=True,
+                                             is_depth=self.is_depth)
         except Exception as err:  # PyAV raises InvalidDataError / EOFError / FrameTimestampError...
             text = str(err).strip().splitlines()
             raise InputError(f"cannot decode frames {start}..{stop - 1} ({type(err).__name__}: "

@@ -1,0 +1,20 @@
+"""Helpers shared by the tests (importable as ``_helpers``; see pytest ``pythonpath``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from r2rdreamer.episode import Episode
+from r2rdreamer.sample import sample_episode
+
+SIZE = (64, 48)
+FRAMES = 12
+
+
+def make_episode(seed: int = 0, frames: int = FRAMES, episode_id: str | None = None) -> Episode:
+    return sample_episode(num_frames=frames, size=SIZE, seed=seed, episode_id=episode_id or f"episode_{seed:06d}")
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
