@@ -9,6 +9,7 @@ joints). Frames are rendered on access, so long episodes cost no memory.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -100,6 +101,7 @@ def sample_episode(num_frames: int = 48, size: tuple[int, int] = (160, 120), fps
     T_world_ee = T_ee.copy()
     T_world_ee[:, :3, :3] = ee_rot
 
+    @lru_cache(maxsize=2)  # rgb, depth and mask of frame t come from one ray cast
     def frame(t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return render(K, T_world_cam, size, boxes, [T_box1[t], box2])
 

@@ -77,6 +77,22 @@ def test_moving_camera_poses_round_trip(tmp_path, fmt, name):
     got = open_dataset(tmp_path / name).episode(0).cameras["front"]
     assert not got.is_static
     np.testing.assert_allclose(got.T_world_cam, ep.cameras["front"].T_world_cam, atol=1e-6)
+    np.testing.assert_allclose(got.K, ep.cameras["front"].K)
+
+
+def test_per_episode_calibration_survives(tmp_path):
+    """Two episodes recorded with different static camera poses keep their own poses."""
+    from dataclasses import replace
+
+    a = make_episode(0, frames=4)
+    cam = a.cameras["front"]
+    T = cam.T_world_cam[0].copy()
+    T[1, 3] += 0.1
+    b = replace(make_episode(1, frames=4), cameras={"front": CameraStream("front", cam.rgb, cam.K, T, cam.depth, cam.masks)})
+    for fmt, name in (("lerobot", "ds"), ("hdf5", "ds.hdf5"), ("folder", "ds")):
+        write_dataset(iter([a, b]), tmp_path / f"{fmt}_{name}", fmt)
+        got = open_dataset(tmp_path / f"{fmt}_{name}").episode(1).cameras["front"]
+        np.testing.assert_allclose(got.T_world_cam[0], T, atol=1e-9, err_msg=fmt)
 
 
 def test_frames_are_lazy(written):

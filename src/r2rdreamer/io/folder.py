@@ -177,7 +177,10 @@ def write_folder(episodes: Iterable[Episode], dst: Path, overwrite: bool = False
     with atomic_output(Path(dst), overwrite) as tmp:
         tmp.mkdir()
         for i, ep in enumerate(episodes):
-            _write_episode(ep, tmp / _episode_dir_name(ep, i), depth_format)
+            ep_dir = tmp / _episode_dir_name(ep, i)
+            if ep_dir.exists():
+                raise InputError(f"two episodes have the id {ep.episode_id!r}", str(dst))
+            _write_episode(ep, ep_dir, depth_format)
             count += 1
     return count
 

@@ -33,7 +33,7 @@ from r2rdreamer.errors import InputError, input_context
 from r2rdreamer.geometry import matrix_from_pos_quat, pos_quat_from_matrix
 from r2rdreamer.io.base import DatasetReader, atomic_output, captured_native_stderr
 from r2rdreamer.io.lerobot_frames import MaskColumnFrames, VideoFrames
-from r2rdreamer.io.metadata import DatasetMeta, camera_calibration, load_structured_file
+from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, camera_calibration, load_structured_file
 
 SIDECAR = "meta/r2rdreamer.json"
 DEFAULT_DEPTH_MAX_M = 4.095  # 4095 12-bit codes -> exactly 1 mm per step
@@ -87,8 +87,10 @@ class LeRobotReader(DatasetReader):
             with input_context(sidecar_path):
                 sidecar = DatasetMeta.from_dict(load_structured_file(sidecar_path), ("lerobot",))
         self.has_sidecar = sidecar_path.is_file()
+        self.sidecar, self.calibration = sidecar, calibration
         self.meta = sidecar.merged(calibration)
-        self.layout: dict[str, Any] = dict(self.meta.extra.get("lerobot") or {})
+        user_layout = (calibration.extra.get("lerobot") if calibration else None) or {}
+        self.layout: dict[str, Any] = {**(sidecar.extra.get("lerobot") or {}), **user_layout}
         self.camera_keys = self._camera_keys()
 
     def __len__(self) -> int:
@@ -133,12 +135,13 @@ class LeRobotReader(DatasetReader):
             rows = self.hf.select(range(lo, hi)).with_format("numpy")
             columns = self._numeric_columns(rows)
             timestamps = np.asarray(columns["timestamp"], dtype=np.float64).reshape(-1)
-            cameras = {name: self._camera(name, keys, index, ep_meta, timestamps, rows, columns)
+            info = self._episode_info(index)
+            meta = self._episode_meta(info)
+            cameras = {name: self._camera(meta, name, keys, index, ep_meta, timestamps, rows, columns)
                        for name, keys in self.camera_keys.items()}
             robot = self._robot(columns, hi - lo)
             actions = np.asarray(columns[ACTION_KEY], dtype=np.float64) if ACTION_KEY in columns else np.zeros((hi - lo, 0))
-            spec = self.meta.action_spec or ActionSpec(kind="unspecified", dim=max(1, actions.shape[1]))
-            info = self._episode_info(index)
+            spec = meta.action_spec or ActionSpec(kind="unspecified", dim=max(1, actions.shape[1]))
             return Episode(
                 episode_id=str(info.get("episode_id", f"episode_{index:06d}")),
                 task=str((ep_meta.get("tasks") or [""])[0]),
@@ -147,7 +150,7 @@ class LeRobotReader(DatasetReader):
                 robot=robot,
                 actions=actions,
                 action_spec=spec,
-                object_names=self.meta.object_names,
+                object_names=meta.object_names,
                 provenance=Provenance.from_dict(info.get("provenance")),
             )
 
@@ -164,8 +167,14 @@ class LeRobotReader(DatasetReader):
         episodes = self.layout.get("episodes") or []
         return episodes[index] if index < len(episodes) else {}
 
-    def _camera(self, name, keys, index, ep_meta, timestamps, rows, columns) -> CameraStream:
-        cal = self.meta.cameras.get(name)
+    def _episode_meta(self, info: dict[str, Any]) -> DatasetMeta:
+        """Sidecar metadata, then this episode's own calibration/objects, then the user's file."""
+        with input_context(SIDECAR):
+            own = DatasetMeta.from_dict({k: info[k] for k in ("cameras", "objects") if k in info})
+        return self.sidecar.merged(own).merged(self.calibration)
+
+    def _camera(self, meta: DatasetMeta, name, keys, index, ep_meta, timestamps, rows, columns) -> CameraStream:
+        cal = meta.cameras.get(name)
         T = cal.T_world_cam if cal else None
         if _pose_key(name) in columns:
             T = np.asarray(columns[_pose_key(name)], dtype=np.float64).reshape(-1, 4, 4)
@@ -264,13 +273,15 @@ def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = Fals
                 ds.add_frame(frame)
             with captured_native_stderr():
                 ds.save_episode()
-            ep_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict()})
+            ep_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict(),
+                             "cameras": {n: _sidecar_calibration(c).to_dict() for n, c in ep.cameras.items()},
+                             "objects": {str(k): v for k, v in ep.object_names.items()}})
         if ds is None or first is None:
             raise InputError("no episodes to write", str(dst))
         with captured_native_stderr():
             ds.finalize()
         meta = DatasetMeta(
-            cameras={n: camera_calibration(c) for n, c in first.cameras.items() if c.is_static},
+            cameras={n: _sidecar_calibration(c) for n, c in first.cameras.items()},
             robot=first.robot.description, action_spec=first.action_spec, object_names=first.object_names,
             extra={"lerobot": {"state_key": STATE_KEY, "joint_indices": list(range(first.robot.joint_positions.shape[1])),
                                "gripper_index": first.robot.joint_positions.shape[1] if first.robot.gripper is not None else None,
@@ -278,6 +289,12 @@ def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = Fals
         )
         (tmp / SIDECAR).write_text(json.dumps({"format_version": 1, **meta.to_dict()}, indent=1))
     return len(ep_infos)
+
+
+def _sidecar_calibration(cam: CameraStream) -> CameraCalibration:
+    """``K`` and, for a static camera, its pose; moving cameras store poses per frame instead."""
+    cal = camera_calibration(cam)
+    return CameraCalibration(cal.K, cal.T_world_cam if cam.is_static else None)
 
 
 def _int_fps(fps: float) -> int:

@@ -1,0 +1,68 @@
+"""Streaming read/write throughput and peak memory per format, for two episode lengths.
+
+Each measurement runs in a fresh process so peak RSS belongs to that step alone. Prints, per
+format: write and read frames/s (640x480 RGB + depth + mask), and peak RSS of the read for a
+short and a long episode; the last column is the long/short peak-memory ratio (target: ~1,
+i.e. memory independent of episode length).
+
+    .venv/bin/python benchmarks/io_stream.py [--short 100] [--long 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+STEP = r"""
+import json, resource, sys, time
+from pathlib import Path
+from r2rdreamer.io import open_dataset, write_dataset
+from r2rdreamer.sample import sample_episode
+mode, fmt, path, n = sys.argv[1], sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
+t0 = time.perf_counter()
+if mode == "write":
+    write_dataset(iter([sample_episode(n, (640, 480))]), path, fmt)
+else:
+    cam = open_dataset(path).episode(0).cameras["front"]
+    for t in range(cam.num_frames):
+        cam.rgb[t]; cam.depth[t]; cam.mask(t)
+dt = time.perf_counter() - t0
+print(json.dumps({"seconds": dt, "fps": n / dt, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def step(mode: str, fmt: str, path: Path, n: int) -> dict:
+    out = subprocess.run([sys.executable, "-c", STEP, mode, fmt, str(path), str(n)], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(out.stderr)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--short", type=int, default=100)
+    ap.add_argument("--long", type=int, default=1000)
+    ap.add_argument("--formats", default="lerobot,hdf5,folder")
+    args = ap.parse_args()
+    print(f"{'format':<8} {'frames':>6} {'write fps':>10} {'read fps':>9} {'read peak MB':>13}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt in args.formats.split(","):
+            peaks = []
+            for n in (args.short, args.long):
+                path = Path(tmp) / f"{fmt}_{n}{'.hdf5' if fmt == 'hdf5' else ''}"
+                w = step("write", fmt, path, n)
+                r = step("read", fmt, path, n)
+                peaks.append(r["peak_rss_mb"])
+                print(f"{fmt:<8} {n:>6} {w['fps']:>10.1f} {r['fps']:>9.1f} {r['peak_rss_mb']:>13.0f}", flush=True)
+            print(f"{fmt:<8} read peak memory ratio long/short: {peaks[1] / peaks[0]:.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    start = time.perf_counter()
+    main()
+    print(f"total {time.perf_counter() - start:.0f} s")
