@@ -1,9 +1,10 @@
 """Streaming read/write throughput and peak memory per format, for two episode lengths.
 
 Each measurement runs in a fresh process so peak RSS belongs to that step alone. Prints, per
-format: write and read frames/s (640x480 RGB + depth + mask), and peak RSS of the read for a
-short and a long episode; the last column is the long/short peak-memory ratio (target: ~1,
-i.e. memory independent of episode length).
+format: write and read frames/s (640x480 RGB + depth + mask) and peak RSS of write and read,
+for a short and a long episode, then the long/short peak-memory ratios (target: ~1, i.e.
+memory independent of episode length). The source episode cycles through 8 pre-rendered
+sample frames, so the write figure measures the writer, not the sample renderer.
 
     .venv/bin/python benchmarks/io_stream.py [--short 100] [--long 1000]
 """
@@ -20,13 +21,23 @@ from pathlib import Path
 
 STEP = r"""
 import json, resource, sys, time
+from dataclasses import replace
 from pathlib import Path
+import numpy as np
+from r2rdreamer.episode import CameraStream
+from r2rdreamer.frames import LoaderFrames
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.sample import sample_episode
 mode, fmt, path, n = sys.argv[1], sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
+if mode == "write":
+    ep = sample_episode(n, (640, 480))
+    c = ep.cameras["front"]
+    ring = [(c.rgb[t], c.depth[t], c.mask(t)) for t in np.linspace(0, n - 1, 8).astype(int)]
+    frames = lambda i: LoaderFrames(n, lambda t: ring[t % 8][i], ring[0][i].shape, ring[0][i].dtype)
+    ep = replace(ep, cameras={"front": CameraStream("front", frames(0), c.K, c.T_world_cam, frames(1), frames(2))})
 t0 = time.perf_counter()
 if mode == "write":
-    write_dataset(iter([sample_episode(n, (640, 480))]), path, fmt)
+    write_dataset(iter([ep]), path, fmt)
 else:
     cam = open_dataset(path).episode(0).cameras["front"]
     for t in range(cam.num_frames):
@@ -49,7 +60,7 @@ def main() -> None:
     ap.add_argument("--long", type=int, default=1000)
     ap.add_argument("--formats", default="lerobot,hdf5,folder")
     args = ap.parse_args()
-    print(f"{'format':<8} {'frames':>6} {'write fps':>10} {'read fps':>9} {'read peak MB':>13}")
+    print(f"{'format':<8} {'frames':>6} {'write fps':>10} {'write peak MB':>14} {'read fps':>9} {'read peak MB':>13}")
     with tempfile.TemporaryDirectory() as tmp:
         for fmt in args.formats.split(","):
             peaks = []
@@ -57,9 +68,11 @@ def main() -> None:
                 path = Path(tmp) / f"{fmt}_{n}{'.hdf5' if fmt == 'hdf5' else ''}"
                 w = step("write", fmt, path, n)
                 r = step("read", fmt, path, n)
-                peaks.append(r["peak_rss_mb"])
-                print(f"{fmt:<8} {n:>6} {w['fps']:>10.1f} {r['fps']:>9.1f} {r['peak_rss_mb']:>13.0f}", flush=True)
-            print(f"{fmt:<8} read peak memory ratio long/short: {peaks[1] / peaks[0]:.2f}", flush=True)
+                peaks.append((w["peak_rss_mb"], r["peak_rss_mb"]))
+                print(f"{fmt:<8} {n:>6} {w['fps']:>10.1f} {w['peak_rss_mb']:>14.0f} {r['fps']:>9.1f} "
+                      f"{r['peak_rss_mb']:>13.0f}", flush=True)
+            print(f"{fmt:<8} peak memory ratio {args.long}/{args.short} frames: write "
+                  f"{peaks[1][0] / peaks[0][0]:.2f}, read {peaks[1][1] / peaks[0][1]:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -172,3 +172,11 @@ def test_console_script_prints_one_line(tmp_path):
     proc = subprocess.run([str(exe), "inspect", str(tmp_path / "missing")], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+
+
+def test_failed_lerobot_write_leaves_no_partial_output(capfd, copy_of, tmp_path):
+    root = copy_of("folder")
+    sorted(root.glob("*/rgb/front/*.png"))[-1].write_bytes(b"garbage")
+    dst = tmp_path / "out_lerobot"
+    assert_bad_input(capfd, "cannot decode image", "convert", root, dst, "--format", "lerobot")
+    assert not dst.exists() and not list(tmp_path.glob(".out_lerobot*"))

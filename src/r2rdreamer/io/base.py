@@ -88,8 +88,8 @@ def captured_native_stderr(replay_on_error: bool = True) -> Iterator[None]:
 
     Encoders and decoders print banners and warnings straight to the process's stderr; the
     CLI's contract is one line per error, so the text is dropped on success and, when
-    ``replay_on_error``, replayed if the block raises (callers that turn the failure into an
-    ``InputError`` pass False: their message already says what broke).
+    ``replay_on_error``, replayed if the block raises anything but an ``InputError`` (whose
+    message already says what broke; callers that turn a native failure into one pass False).
     """
     sys.stderr.flush()
     saved = os.dup(2)
@@ -98,6 +98,8 @@ def captured_native_stderr(replay_on_error: bool = True) -> Iterator[None]:
         failed = False
         try:
             yield
+        except InputError:
+            raise
         except BaseException:
             failed = True
             raise

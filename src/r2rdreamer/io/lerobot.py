@@ -58,6 +58,7 @@ def _quiet_lerobot() -> None:
     import datasets
 
     datasets.logging.set_verbosity(logging.CRITICAL)
+    datasets.disable_progress_bars()  # our own progress bar reports episodes
     logging.getLogger("datasets").setLevel(logging.CRITICAL)
 
 
@@ -249,46 +250,86 @@ def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = Fals
     Depth beyond ``depth_max`` metres is stored as invalid (0), never clipped to a wrong value.
     Returns the number of episodes written.
     """
-    _quiet_lerobot()
-    from lerobot.configs.video import DepthEncoderConfig
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     dst = Path(dst)
-    ds = None
-    first: Episode | None = None
-    ep_infos: list[dict[str, Any]] = []
     with atomic_output(dst, overwrite) as tmp:
-        for ep in episodes:
-            if ds is None:
-                first = ep
-                fps = _int_fps(ep.fps)
-                ds = LeRobotDataset.create(
-                    repo_id or f"local/{dst.name}", fps=fps, features=_features(ep), root=tmp, use_videos=True,
-                    video_backend="pyav", robot_type=ep.robot.description.name,
-                    depth_encoder=DepthEncoderConfig(depth_min=0.0, depth_max=depth_max, use_log=False,
-                                                     extra_options={"x265-params": "lossless=1:log-level=error"}),
-                )
-            _check_compatible(first, ep)
-            for frame in _frames(ep, depth_max):
-                ds.add_frame(frame)
-            with captured_native_stderr():
-                ds.save_episode()
-            ep_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict(),
-                             "cameras": {n: _sidecar_calibration(c).to_dict() for n, c in ep.cameras.items()},
-                             "objects": {str(k): v for k, v in ep.object_names.items()}})
-        if ds is None or first is None:
-            raise InputError("no episodes to write", str(dst))
+        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max)
+        try:
+            for ep in episodes:
+                sink.add(ep)
+            if not sink.episode_infos:
+                raise InputError("no episodes to write", str(dst))
+        except BaseException:
+            sink.abort()
+            raise
+        sink.close()
+    return len(sink.episode_infos)
+
+
+class LeRobotSink:
+    """Appends whole episodes to a new LeRobot dataset at ``root``; ``close`` finalises it."""
+
+    def __init__(self, root: Path, repo_id: str, depth_max: float = DEFAULT_DEPTH_MAX_M) -> None:
+        _quiet_lerobot()
+        self.root, self.repo_id, self.depth_max = Path(root), repo_id, depth_max
+        self.ds: Any = None
+        self.first: Episode | None = None
+        self.episode_infos: list[dict[str, Any]] = []
+
+    def _create(self, ep: Episode) -> None:
+        from lerobot.configs.video import DepthEncoderConfig
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        depth_encoder = DepthEncoderConfig(depth_min=0.0, depth_max=self.depth_max, use_log=False,
+                                           extra_options={"x265-params": "lossless=1:log-level=error"})
+        self.ds = LeRobotDataset.create(
+            self.repo_id, fps=_int_fps(ep.fps), features=_features(ep), root=self.root, use_videos=True,
+            video_backend="pyav", robot_type=ep.robot.description.name, streaming_encoding=True,
+            depth_encoder=depth_encoder,
+        )
+        self.first = ep
+
+    def add(self, ep: Episode) -> None:
+        """Encode and save one whole episode (its frames are read one at a time)."""
+        if self.ds is None:
+            self._create(ep)
+        _check_compatible(self.first, ep)
+        with captured_native_stderr():  # the streaming encoders run while frames are added
+            try:
+                for frame in _frames(ep, self.depth_max):
+                    self.ds.add_frame(frame)
+            except BaseException:
+                self.ds.clear_episode_buffer()  # stop the encoder threads of the unfinished episode
+                raise
+            self.ds.save_episode()
+        self.episode_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict(),
+                                   "cameras": {n: _sidecar_calibration(c).to_dict() for n, c in ep.cameras.items()},
+                                   "objects": {str(k): v for k, v in ep.object_names.items()}})
+
+    def abort(self) -> None:
+        """Stop lerobot's writer so nothing writes into ``root`` after the caller removes it."""
+        if self.ds is not None:
+            with captured_native_stderr(replay_on_error=False):
+                try:
+                    self.ds.finalize()
+                except Exception:  # the dataset is being discarded; its own errors do not matter
+                    pass
+
+    def close(self) -> None:
+        """Finalise the dataset and write the sidecar."""
+        assert self.ds is not None and self.first is not None
         with captured_native_stderr():
-            ds.finalize()
+            self.ds.finalize()
+        first = self.first
+        n_joints = first.robot.joint_positions.shape[1]
+        layout = {"state_key": STATE_KEY, "joint_indices": list(range(n_joints)),
+                  "gripper_index": n_joints if first.robot.gripper is not None else None,
+                  "ee_pose_key": EE_KEY, "episodes": self.episode_infos}
         meta = DatasetMeta(
             cameras={n: _sidecar_calibration(c) for n, c in first.cameras.items()},
             robot=first.robot.description, action_spec=first.action_spec, object_names=first.object_names,
-            extra={"lerobot": {"state_key": STATE_KEY, "joint_indices": list(range(first.robot.joint_positions.shape[1])),
-                               "gripper_index": first.robot.joint_positions.shape[1] if first.robot.gripper is not None else None,
-                               "ee_pose_key": EE_KEY, "episodes": ep_infos}},
+            extra={"lerobot": layout},
         )
-        (tmp / SIDECAR).write_text(json.dumps({"format_version": 1, **meta.to_dict()}, indent=1))
-    return len(ep_infos)
+        (self.root / SIDECAR).write_text(json.dumps({"format_version": 1, **meta.to_dict()}, indent=1))
 
 
 def _sidecar_calibration(cam: CameraStream) -> CameraCalibration:
