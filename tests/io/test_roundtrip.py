@@ -102,3 +102,18 @@ def test_frames_are_lazy(written):
     assert rgb._chunk is None
     rgb[5]
     assert rgb._chunk is not None and len(rgb._chunk) <= 16
+
+
+@pytest.mark.parametrize("fmt,name", [("lerobot", "ds"), ("hdf5", "ds.hdf5"), ("folder", "ds")])
+def test_every_frame_of_a_longer_episode_survives(tmp_path, fmt, name):
+    """Encoders that buffer frames (B-frames, lookahead) must not drop an episode's tail."""
+    from r2rdreamer.sample import sample_episode
+
+    ep = sample_episode(num_frames=70, size=(32, 24))
+    write_dataset(iter([ep]), tmp_path / name, fmt)
+    got = open_dataset(tmp_path / name).episode(0)
+    assert got.num_frames == 70
+    src, dst = ep.cameras["front"], got.cameras["front"]
+    for t in (0, 35, 66, 67, 68, 69):
+        np.testing.assert_allclose(dst.depth[t], src.depth[t], atol=0.5e-3 + 1e-6)
+        np.testing.assert_array_equal(dst.mask(t), src.mask(t))

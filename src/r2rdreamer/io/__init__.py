@@ -13,7 +13,8 @@ from r2rdreamer.episode import Episode
 from r2rdreamer.errors import InputError
 from r2rdreamer.io.base import DatasetReader
 from r2rdreamer.io.folder import FolderReader, is_folder_dataset, write_folder
-from r2rdreamer.io.lerobot import LeRobotReader, is_lerobot_dataset, write_lerobot
+from r2rdreamer.io.lerobot import LeRobotReader, is_lerobot_dataset
+from r2rdreamer.io.lerobot_writer import write_lerobot
 from r2rdreamer.io.metadata import DatasetMeta, load_calibration
 from r2rdreamer.io.robomimic import HDF5_SUFFIXES, RobomimicReader, is_hdf5_dataset, write_robomimic
 

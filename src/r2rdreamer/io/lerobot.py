@@ -18,10 +18,8 @@ the sidecar is read with the user's ``--calibration`` file (same schema).
 
 from __future__ import annotations
 
-import json
 import logging
 import os
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -30,10 +28,10 @@ import numpy as np
 from r2rdreamer.actions import ActionSpec
 from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
 from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.geometry import matrix_from_pos_quat, pos_quat_from_matrix
-from r2rdreamer.io.base import DatasetReader, atomic_output, captured_native_stderr
+from r2rdreamer.geometry import matrix_from_pos_quat
+from r2rdreamer.io.base import DatasetReader
 from r2rdreamer.io.lerobot_frames import MaskColumnFrames, VideoFrames
-from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, camera_calibration, load_structured_file
+from r2rdreamer.io.metadata import DatasetMeta, load_structured_file
 
 SIDECAR = "meta/r2rdreamer.json"
 DEFAULT_DEPTH_MAX_M = 4.095  # 4095 12-bit codes -> exactly 1 mm per step
@@ -41,7 +39,7 @@ RGB_PREFIX, DEPTH_PREFIX, MASK_PREFIX = "observation.images.", "observation.dept
 STATE_KEY, EE_KEY, ACTION_KEY = "observation.state", "observation.ee_pose", "action"
 
 
-def _pose_key(cam: str) -> str:
+def pose_key(cam: str) -> str:
     return f"observation.cameras.{cam}.T_world_cam"
 
 
@@ -49,7 +47,7 @@ def is_lerobot_dataset(path: Path) -> bool:
     return (path / "meta" / "info.json").is_file()
 
 
-def _quiet_lerobot() -> None:
+def quiet_lerobot() -> None:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
     for name in ("lerobot", "torchcodec"):
@@ -69,7 +67,7 @@ class LeRobotReader(DatasetReader):
         super().__init__(path)
         if not is_lerobot_dataset(self.path):
             raise InputError("not a LeRobot dataset (no meta/info.json)", str(self.path))
-        _quiet_lerobot()
+        quiet_lerobot()
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         try:
@@ -120,6 +118,9 @@ class LeRobotReader(DatasetReader):
             cams[name] = entry
         for name, cal in self.meta.cameras.items():
             cams[name] = {**cams.get(name, {}), **cal.keys}
+            if "rgb" not in cams[name]:
+                raise InputError(f"no RGB feature {RGB_PREFIX + name!r} in the dataset; set rgb_key",
+                                 f"cameras.{name}")
             for role, key in cams[name].items():
                 if key not in features:
                     raise InputError(f"feature {key!r} not in the dataset", f"cameras.{name}.{role}_key")
@@ -177,8 +178,8 @@ class LeRobotReader(DatasetReader):
     def _camera(self, meta: DatasetMeta, name, keys, index, ep_meta, timestamps, rows, columns) -> CameraStream:
         cal = meta.cameras.get(name)
         T = cal.T_world_cam if cal else None
-        if _pose_key(name) in columns:
-            T = np.asarray(columns[_pose_key(name)], dtype=np.float64).reshape(-1, 4, 4)
+        if pose_key(name) in columns:
+            T = np.asarray(columns[pose_key(name)], dtype=np.float64).reshape(-1, 4, 4)
 
         def video(key: str) -> VideoFrames:
             path = self.path / self.ds.meta.get_video_file_path(index, key)
@@ -241,157 +242,3 @@ def _root_cause(err: BaseException) -> str:
         err = err.__cause__ or err.__context__
     text = str(err).strip()
     return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"
-
-
-def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,
-                  depth_max: float = DEFAULT_DEPTH_MAX_M) -> int:
-    """Write episodes with ``LeRobotDataset.create / add_frame / save_episode / finalize``.
-
-    Depth beyond ``depth_max`` metres is stored as invalid (0), never clipped to a wrong value.
-    Returns the number of episodes written.
-    """
-    dst = Path(dst)
-    with atomic_output(dst, overwrite) as tmp:
-        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max)
-        try:
-            for ep in episodes:
-                sink.add(ep)
-            if not sink.episode_infos:
-                raise InputError("no episodes to write", str(dst))
-        except BaseException:
-            sink.abort()
-            raise
-        sink.close()
-    return len(sink.episode_infos)
-
-
-class LeRobotSink:
-    """Appends whole episodes to a new LeRobot dataset at ``root``; ``close`` finalises it."""
-
-    def __init__(self, root: Path, repo_id: str, depth_max: float = DEFAULT_DEPTH_MAX_M) -> None:
-        _quiet_lerobot()
-        self.root, self.repo_id, self.depth_max = Path(root), repo_id, depth_max
-        self.ds: Any = None
-        self.first: Episode | None = None
-        self.episode_infos: list[dict[str, Any]] = []
-
-    def _create(self, ep: Episode) -> None:
-        from lerobot.configs.video import DepthEncoderConfig
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-        depth_encoder = DepthEncoderConfig(depth_min=0.0, depth_max=self.depth_max, use_log=False,
-                                           extra_options={"x265-params": "lossless=1:log-level=error"})
-        self.ds = LeRobotDataset.create(
-            self.repo_id, fps=_int_fps(ep.fps), features=_features(ep), root=self.root, use_videos=True,
-            video_backend="pyav", robot_type=ep.robot.description.name, streaming_encoding=True,
-            depth_encoder=depth_encoder,
-        )
-        self.first = ep
-
-    def add(self, ep: Episode) -> None:
-        """Encode and save one whole episode (its frames are read one at a time)."""
-        if self.ds is None:
-            self._create(ep)
-        _check_compatible(self.first, ep)
-        with captured_native_stderr():  # the streaming encoders run while frames are added
-            try:
-                for frame in _frames(ep, self.depth_max):
-                    self.ds.add_frame(frame)
-            except BaseException:
-                self.ds.clear_episode_buffer()  # stop the encoder threads of the unfinished episode
-                raise
-            self.ds.save_episode()
-        self.episode_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict(),
-                                   "cameras": {n: _sidecar_calibration(c).to_dict() for n, c in ep.cameras.items()},
-                                   "objects": {str(k): v for k, v in ep.object_names.items()}})
-
-    def abort(self) -> None:
-        """Stop lerobot's writer so nothing writes into ``root`` after the caller removes it."""
-        if self.ds is not None:
-            with captured_native_stderr(replay_on_error=False):
-                try:
-                    self.ds.finalize()
-                except Exception:  # the dataset is being discarded; its own errors do not matter
-                    pass
-
-    def close(self) -> None:
-        """Finalise the dataset and write the sidecar."""
-        assert self.ds is not None and self.first is not None
-        with captured_native_stderr():
-            self.ds.finalize()
-        first = self.first
-        n_joints = first.robot.joint_positions.shape[1]
-        layout = {"state_key": STATE_KEY, "joint_indices": list(range(n_joints)),
-                  "gripper_index": n_joints if first.robot.gripper is not None else None,
-                  "ee_pose_key": EE_KEY, "episodes": self.episode_infos}
-        meta = DatasetMeta(
-            cameras={n: _sidecar_calibration(c) for n, c in first.cameras.items()},
-            robot=first.robot.description, action_spec=first.action_spec, object_names=first.object_names,
-            extra={"lerobot": layout},
-        )
-        (self.root / SIDECAR).write_text(json.dumps({"format_version": 1, **meta.to_dict()}, indent=1))
-
-
-def _sidecar_calibration(cam: CameraStream) -> CameraCalibration:
-    """``K`` and, for a static camera, its pose; moving cameras store poses per frame instead."""
-    cal = camera_calibration(cam)
-    return CameraCalibration(cal.K, cal.T_world_cam if cam.is_static else None)
-
-
-def _int_fps(fps: float) -> int:
-    if abs(fps - round(fps)) > 1e-6:
-        raise InputError(f"LeRobot datasets need an integer fps, got {fps}", "fps")
-    return int(round(fps))
-
-
-def _features(ep: Episode) -> dict[str, dict[str, Any]]:
-    hwc = ["height", "width", "channels"]
-    feats: dict[str, dict[str, Any]] = {}
-    for name, cam in ep.cameras.items():
-        w, h = cam.image_size
-        feats[RGB_PREFIX + name] = {"dtype": "video", "shape": (h, w, 3), "names": hwc}
-        if cam.depth is not None:
-            feats[DEPTH_PREFIX + name] = {"dtype": "video", "shape": (h, w, 1), "names": hwc, "info": {"is_depth_map": True}}
-        if cam.masks is not None:
-            feats[MASK_PREFIX + name] = {"dtype": "image", "shape": (h, w, 1), "names": hwc}
-        if not cam.is_static:
-            feats[_pose_key(name)] = {"dtype": "float32", "shape": (16,), "names": None}
-    joint_names = list(ep.robot.description.joint_names) or [f"joint_{i}" for i in range(ep.robot.joint_positions.shape[1])]
-    state_names = joint_names + (["gripper"] if ep.robot.gripper is not None else [])
-    feats[STATE_KEY] = {"dtype": "float32", "shape": (len(state_names),), "names": state_names}
-    if ep.robot.T_world_ee is not None:
-        feats[EE_KEY] = {"dtype": "float32", "shape": (7,), "names": ["x", "y", "z", "qx", "qy", "qz", "qw"]}
-    feats[ACTION_KEY] = {"dtype": "float32", "shape": (ep.action_spec.size,), "names": list(ep.action_spec.names)}
-    return feats
-
-
-def _check_compatible(first: Episode, ep: Episode) -> None:
-    if _features(first) != _features(ep) or first.fps != ep.fps:
-        raise InputError("episode has different cameras, image sizes, state or action layout than the first "
-                         "episode; one LeRobot dataset needs one layout", f"episode {ep.episode_id}")
-
-
-def _frames(ep: Episode, depth_max: float) -> Iterable[dict[str, Any]]:
-    pos_quat = None
-    if ep.robot.T_world_ee is not None:
-        pos, quat = pos_quat_from_matrix(ep.robot.T_world_ee)
-        pos_quat = np.concatenate([pos, quat], axis=1).astype(np.float32)
-    state = ep.robot.joint_positions
-    if ep.robot.gripper is not None:
-        state = np.concatenate([state, ep.robot.gripper[:, None]], axis=1)
-    state = state.astype(np.float32)
-    actions = ep.actions.astype(np.float32)
-    for t in range(ep.num_frames):
-        frame: dict[str, Any] = {"task": ep.task, STATE_KEY: state[t], ACTION_KEY: actions[t]}
-        if pos_quat is not None:
-            frame[EE_KEY] = pos_quat[t]
-        for name, cam in ep.cameras.items():
-            frame[RGB_PREFIX + name] = np.ascontiguousarray(cam.rgb[t])
-            if cam.depth is not None:
-                d = cam.depth[t]
-                frame[DEPTH_PREFIX + name] = np.where(d <= depth_max, d, 0.0).astype(np.float32)[..., None]
-            if cam.masks is not None:
-                frame[MASK_PREFIX + name] = cam.mask(t)[..., None]
-            if not cam.is_static:
-                frame[_pose_key(name)] = cam.T_world_cam[t].reshape(16).astype(np.float32)
-        yield frame
