@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from r2rdreamer.actions import ActionSpec
 from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
 from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.geometry.camera import look_at
 
 TABLE_HALF = 0.6  # metres; pixels beyond the table edge have no depth return
 
@@ -26,19 +27,6 @@ class Box:
     label: int
     half_extents: np.ndarray  # (3,) metres
     colour: np.ndarray  # (3,) uint8-range floats
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """``T_world_cam (4, 4)`` of an OpenCV camera at ``eye`` looking at ``target``."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, dtype=np.float64))
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([x, y, z], axis=1)
-    T[:3, 3] = eye
-    return T
 
 
 def render(K: np.ndarray, T_world_cam: np.ndarray, size: tuple[int, int], boxes: list[Box],

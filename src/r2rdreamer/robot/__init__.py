@@ -1,0 +1,1 @@
+"""Robot descriptions and (later) kinematics: URDF in, links, FK/IK and surface samples out."""

@@ -1,0 +1,144 @@
+"""Task definition: objects, placement regions, a scripted expert and a success check.
+
+Object poses are ``T_world_obj (4, 4)`` of each object's body frame (origin at the footprint
+centre, z up); a resting object stands on the table plane z = 0 at ``resting_z``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from r2rdreamer.sim.expert import Waypoint
+
+EVALUATION_SEED = 20_260_000  # evaluation configurations are drawn from seeds EVALUATION_SEED + i
+NUM_EVALUATION = 32
+
+
+@dataclass(frozen=True)
+class Region:
+    """Axis-aligned placement box on the table (world frame, metres / radians)."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+    yaw: tuple[float, float] = (0.0, 0.0)
+
+    def contains(self, xy: np.ndarray) -> bool:
+        return self.x[0] <= xy[0] <= self.x[1] and self.y[0] <= xy[1] <= self.y[1]
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        return (float(rng.uniform(*self.x)), float(rng.uniform(*self.y)), float(rng.uniform(*self.yaw)))
+
+
+@dataclass(frozen=True)
+class Geom:
+    """One primitive of an object, in the object's frame (MuJoCo sizes: half extents / radius)."""
+
+    type: str  # box | sphere | cylinder | capsule
+    size: tuple[float, ...]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    euler: tuple[float, float, float] = (0.0, 0.0, 0.0)  # xyz, radians
+    rgba: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+
+
+@dataclass(frozen=True)
+class SimObject:
+    """A task object. ``fixture`` objects do not move during an episode (mocap bodies)."""
+
+    name: str
+    label: int  # mask id, 1..K
+    geoms: tuple[Geom, ...]
+    resting_z: float  # body origin height above the table when resting
+    radius: float  # footprint radius for overlap checks
+    source: Region
+    workspace: Region  # evaluation placements: inside the workspace, outside the source region
+    mass: float = 0.1
+    fixture: bool = False
+    friction: float = 1.2
+    torsional_friction: float = 0.01  # metres: resists twisting in a pinch grasp
+
+
+def pose(x: float, y: float, z: float, yaw: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("z", yaw).as_matrix()
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def yaw_of(T: np.ndarray) -> float:
+    return float(np.arctan2(T[1, 0], T[0, 0]))
+
+
+@dataclass
+class Task(ABC):
+    """Subclasses set the class attributes and implement ``expert`` and ``success``."""
+
+    name: str = ""
+    instruction: str = ""
+    objects: tuple[SimObject, ...] = field(default_factory=tuple)
+    fps: float = 10.0
+
+    def object(self, name: str) -> SimObject:
+        return next(o for o in self.objects if o.name == name)
+
+    def sample_poses(self, rng: np.random.Generator, evaluation: bool = False, tries: int = 1000) -> dict[str, np.ndarray]:
+        """Initial object poses with no two footprints overlapping (5 mm clearance)."""
+        for _ in range(tries):
+            poses: dict[str, np.ndarray] = {}
+            for obj in self.objects:
+                region = obj.workspace if evaluation else obj.source
+                for _ in range(100):
+                    x, y, yaw = region.sample(rng)
+                    if not evaluation or not obj.source.contains(np.array([x, y])):
+                        break
+                poses[obj.name] = pose(x, y, obj.resting_z, yaw)
+            if self._separated(poses) and self.valid(poses):
+                return poses
+        raise RuntimeError(f"{self.name}: no collision-free placement found in {tries} tries")
+
+    def _separated(self, poses: dict[str, np.ndarray]) -> bool:
+        names = list(poses)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                gap = np.linalg.norm(poses[a][:2, 3] - poses[b][:2, 3])
+                if gap < self.object(a).radius + self.object(b).radius + 0.005:
+                    return False
+        return True
+
+    def valid(self, poses: dict[str, np.ndarray]) -> bool:
+        """Task-specific placement constraints (override)."""
+        return True
+
+    def evaluation_set(self) -> list[dict[str, np.ndarray]]:
+        """The 32 held-out configurations (fixed seeds; outside every object's source region)."""
+        return [self.sample_poses(np.random.default_rng(EVALUATION_SEED + i), evaluation=True)
+                for i in range(NUM_EVALUATION)]
+
+    @abstractmethod
+    def expert(self, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> list[Waypoint]:
+        """Waypoints that solve the task from the given initial object poses."""
+
+    @abstractmethod
+    def success(self, state: "SimState") -> tuple[bool, str]:
+        """(solved, reason) from the simulator state at the end of an episode."""
+
+
+class SimState:
+    """Read-only view of the simulator for success checks (object poses and contacts)."""
+
+    def __init__(self, env) -> None:  # env: r2rdreamer.sim.env.TabletopEnv
+        self._env = env
+
+    def pose(self, name: str) -> np.ndarray:
+        return self._env.object_pose(name)
+
+    def touching(self, a: str, b: str) -> bool:
+        """Whether objects ``a`` and ``b`` (or ``"table"``) are in contact."""
+        return self._env.in_contact(a, b)
+
+    def touched_geoms(self, a: str, b: str) -> set[str]:
+        """Names of ``b``'s geoms (``<b>_g<i>``) that ``a`` touches."""
+        return self._env.contact_geoms(a, b)

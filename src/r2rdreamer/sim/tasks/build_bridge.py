@@ -1,0 +1,71 @@
+"""``build_bridge``: two white boxes set at a spacing, then a black plank across them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from r2rdreamer.sim.expert import Waypoint, pick_and_place, top_down, wrap_yaw
+from r2rdreamer.sim.tasks.base import Geom, Region, SimObject, SimState, Task, yaw_of
+
+WHITE = (0.92, 0.92, 0.9, 1.0)
+PILLAR_HALF = (0.02, 0.02, 0.03)
+PLANK_HALF = (0.075, 0.02, 0.015)
+SPACING = 0.11  # centre-to-centre distance of the two pillars (plank is 0.15 m long)
+WORKSPACE = Region(x=(0.32, 0.66), y=(-0.3, 0.3), yaw=(-0.5, 0.5))
+
+
+def _objects() -> tuple[SimObject, ...]:
+    pillar = (Geom("box", PILLAR_HALF, rgba=WHITE),)
+    return (
+        SimObject("white_box_a", 1, pillar, PILLAR_HALF[2], 0.03, Region((0.40, 0.46), (-0.24, -0.18), (-0.3, 0.3)),
+                  WORKSPACE, mass=0.05),
+        SimObject("white_box_b", 2, pillar, PILLAR_HALF[2], 0.03, Region((0.52, 0.58), (-0.03, 0.03), (-0.3, 0.3)),
+                  WORKSPACE, mass=0.05),
+        SimObject("black_box", 3, (Geom("box", PLANK_HALF, rgba=(0.08, 0.08, 0.08, 1.0)),), PLANK_HALF[2], 0.08,
+                  Region((0.40, 0.46), (0.15, 0.21), (-0.3, 0.3)), WORKSPACE, mass=0.05),
+    )
+
+
+@dataclass
+class BuildBridge(Task):
+    name: str = "build_bridge"
+    instruction: str = "place the two white boxes apart and put the black box across them"
+    objects: tuple[SimObject, ...] = field(default_factory=_objects)
+
+    def valid(self, poses: dict[str, np.ndarray]) -> bool:
+        """The spot next to white box b where box a goes must be on the table and free."""
+        target = _pillar_target(poses["white_box_b"])
+        return WORKSPACE.contains(target[:2, 3]) and all(
+            np.linalg.norm(poses[n][:2, 3] - target[:2, 3]) > 0.09 for n in ("white_box_a", "black_box"))
+
+    def expert(self, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> list[Waypoint]:
+        a, b, plank = poses["white_box_a"], poses["white_box_b"], poses["black_box"]
+        a_target = _pillar_target(b)
+        grasp_a = top_down(a[:3, 3], wrap_yaw(yaw_of(a), np.pi / 2))
+        place_a = top_down(a_target[:3, 3], wrap_yaw(yaw_of(b), np.pi / 2))
+        mid = 0.5 * (a_target[:3, 3] + b[:3, 3])
+        mid[2] = 2 * PILLAR_HALF[2] + PLANK_HALF[2] + 0.006
+        plank_yaw = wrap_yaw(yaw_of(b) + np.pi / 2)
+        grasp_plank = top_down(plank[:3, 3], wrap_yaw(yaw_of(plank)))
+        return pick_and_place(grasp_a, place_a) + pick_and_place(grasp_plank, top_down(mid, plank_yaw))
+
+    def success(self, state: SimState) -> tuple[bool, str]:
+        on_a = state.touching("black_box", "white_box_a")
+        on_b = state.touching("black_box", "white_box_b")
+        if state.touching("black_box", "table"):
+            return False, "black box touches the table"
+        if not (on_a and on_b):
+            return False, "black box does not rest on both white boxes"
+        for name in ("white_box_a", "white_box_b"):
+            if state.pose(name)[2, 2] < 0.95:
+                return False, f"{name} toppled"
+        return True, "bridge built"
+
+
+def _pillar_target(T_world_b: np.ndarray) -> np.ndarray:
+    """Where white box a goes: SPACING along white box b's -y axis, same yaw."""
+    T = T_world_b.copy()
+    T[:3, 3] = T_world_b[:3, 3] - SPACING * T_world_b[:3, 1]
+    return T
