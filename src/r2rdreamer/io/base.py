@@ -44,8 +44,8 @@ def check_output_path(dst: Path, overwrite: bool) -> None:
     """Refuse to write over an existing path unless ``overwrite``."""
     if dst.exists() and not overwrite:
         raise InputError("output already exists (pass --overwrite to replace it)", str(dst))
-    if not dst.parent.exists():
-        raise InputError("parent directory does not exist", str(dst.parent))
+    if dst.parent.exists() and not dst.parent.is_dir():
+        raise InputError("parent is not a directory", str(dst.parent))
 
 
 @contextmanager
@@ -57,6 +57,7 @@ def atomic_output(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     """
     dst = Path(dst)
     check_output_path(dst, overwrite)
+    dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(f".{dst.name}.partial-{os.getpid()}")
     _remove(tmp)
     try:

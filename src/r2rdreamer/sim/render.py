@@ -9,41 +9,41 @@ from r2rdreamer.sim.world import World
 
 
 class CameraRenderer:
-    """Renders one camera of a ``World`` at ``(width, height)``; shadows and reflections off."""
+    """Renders one camera of a ``World`` at ``(width, height)``; shadows and reflections off.
+
+    One ``mujoco.Renderer`` (one GL context) serves colour, depth and segmentation passes.
+    """
 
     def __init__(self, world: World, camera: str, width: int, height: int, geom_labels: np.ndarray) -> None:
         self.world, self.camera = world, camera
-        self.rgb = mujoco.Renderer(world.model, height, width)
-        self.depth = mujoco.Renderer(world.model, height, width)
-        self.depth.enable_depth_rendering()
-        self.seg = mujoco.Renderer(world.model, height, width)
-        self.seg.enable_segmentation_rendering()
+        self.renderer = mujoco.Renderer(world.model, height, width)
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = [1, 1, 1, 0, 1, 1]  # group 3 = robot collision meshes, hidden
-        for r in (self.rgb, self.depth, self.seg):
-            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        self.geom_labels = geom_labels  # (ngeom,) uint16: task-object label per geom, 0 = none
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        # label per segmentation id + 1 (id -1 = background)
+        self.geom_labels = np.concatenate([[0], geom_labels]).astype(np.uint16)
 
     def render(self, with_depth: bool = True, with_masks: bool = True):
-        """Returns rgb ``uint8 (H, W, 3)``, depth ``float32 (H, W)`` m (or None), labels ``uint16`` (or None)."""
-        d = self.world.data
-        self.rgb.update_scene(d, self.camera, self.option)
-        rgb = self.rgb.render().copy()
+        """Returns rgb ``uint8 (H, W, 3)``, depth ``float32 (H, W)`` metres along the optical axis
+        (0 = no surface), labels ``uint16 (H, W)`` (or None for the skipped outputs)."""
+        r = self.renderer
+        r.update_scene(self.world.data, self.camera, self.option)
+        rgb = r.render().copy()
         depth = labels = None
         if with_depth:
-            self.depth.update_scene(d, self.camera, self.option)
-            depth = self.depth.render().astype(np.float32)
+            r.enable_depth_rendering()
+            depth = r.render().astype(np.float32)
+            r.disable_depth_rendering()
             depth[~np.isfinite(depth) | (depth > 10.0)] = 0.0
         if with_masks:
-            self.seg.update_scene(d, self.camera, self.option)
-            seg = self.seg.render()
-            ids, types = seg[..., 0], seg[..., 1]
-            is_geom = (types == mujoco.mjtObj.mjOBJ_GEOM) & (ids >= 0)
-            labels = np.zeros(ids.shape, np.uint16)
-            labels[is_geom] = self.geom_labels[ids[is_geom]]
+            r.enable_segmentation_rendering()
+            seg = r.render()
+            r.disable_segmentation_rendering()
+            # compare with an int: comparing an array with the enum object goes element by element
+            ids = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+            labels = self.geom_labels[ids + 1]
         return rgb, depth, labels
 
     def close(self) -> None:
-        for r in (self.rgb, self.depth, self.seg):
-            r.close()
+        self.renderer.close()

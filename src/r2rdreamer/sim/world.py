@@ -29,23 +29,32 @@ FINGER_KP, FINGER_FORCE = 1500.0, 40.0
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A fixed camera: OpenCV pose from ``eye``/``target`` (world, m) and vertical FOV."""
+    """A fixed pinhole camera: OpenCV pose ``T_world_cam (4, 4)`` and vertical field of view."""
 
     name: str
-    eye: tuple[float, float, float]
-    target: tuple[float, float, float]
+    T_world_cam: np.ndarray
     fovy_deg: float = 43.6  # fx = fy ~ 600 px at 640x480
 
-    def T_world_cam(self) -> np.ndarray:
-        return look_at(np.array(self.eye), np.array(self.target))
+    @classmethod
+    def looking_at(cls, name: str, eye, target, fovy_deg: float = 43.6) -> "CameraSpec":
+        return cls(name, look_at(np.asarray(eye, float), np.asarray(target, float)), fovy_deg)
+
+    @classmethod
+    def from_calibration(cls, name: str, K: np.ndarray, T_world_cam: np.ndarray, size: tuple[int, int]) -> "CameraSpec":
+        """The simulator camera matching a calibration (square pixels, centred principal point)."""
+        w, h = size
+        fovy = float(np.rad2deg(2.0 * np.arctan(0.5 * h / K[1, 1])))
+        if not np.allclose(K, intrinsics_from_fovy(fovy, w, h), atol=1e-3):
+            raise ValueError(f"camera {name!r}: the simulator renders square pixels with a centred principal point")
+        return cls(name, np.asarray(T_world_cam, float), fovy)
 
     def K(self, width: int, height: int) -> np.ndarray:
         return intrinsics_from_fovy(self.fovy_deg, width, height)
 
 
 DEFAULT_CAMERAS = (
-    CameraSpec("front", (1.45, 0.0, 0.95), (0.35, 0.0, 0.12)),
-    CameraSpec("side", (0.45, -1.15, 0.8), (0.4, 0.0, 0.12)),
+    CameraSpec.looking_at("front", (1.45, 0.0, 0.95), (0.35, 0.0, 0.12)),
+    CameraSpec.looking_at("side", (0.45, -1.15, 0.8), (0.4, 0.0, 0.12)),
 )
 
 
@@ -115,11 +124,11 @@ def add_environment(spec: mujoco.MjSpec, cameras: tuple[CameraSpec, ...]) -> Non
     wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(TABLE_HALF), material="table_mat",
                 pos=[TABLE_CENTRE_X, 0, -TABLE_HALF[2]], friction=[1.0, 0.01, 0.001])
     for cam in cameras:
-        T = cam.T_world_cam()
+        T = cam.T_world_cam
         R_mj = T[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV -> MuJoCo camera axes
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, R_mj.reshape(-1))
-        wb.add_camera(name=cam.name, pos=list(cam.eye), quat=list(quat), fovy=cam.fovy_deg)
+        wb.add_camera(name=cam.name, pos=list(T[:3, 3]), quat=list(quat), fovy=cam.fovy_deg)
 
 
 def compile_world(spec: mujoco.MjSpec, cameras: tuple[CameraSpec, ...]) -> World:

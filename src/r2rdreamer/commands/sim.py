@@ -1,0 +1,144 @@
+"""``r2rdreamer sim record | replay | tasks``: the simulated testbed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.io import FORMATS, open_dataset, output_format, write_dataset
+from r2rdreamer.io.base import atomic_output, check_output_path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    sim = sub.add_parser("sim", help="simulated tabletop: record source demos, replay and score episodes")
+    sim_sub = sim.add_subparsers(dest="sim_command", required=True, parser_class=type(sim))
+
+    p = sim_sub.add_parser("record", help="record scripted source demos")
+    p.add_argument("--task", required=True)
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of recorded frames")
+    p.add_argument("--cameras", default="front", help="comma-separated: front, side")
+    p.add_argument("--noise", action="store_true", help="RealSense-like depth noise and dropout")
+    p.add_argument("--format", choices=FORMATS, default=None, help="default: lerobot (hdf5 for *.hdf5)")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(handler=run_record)
+
+    p = sim_sub.add_parser("replay", help="replay episodes' actions in the simulator and report success")
+    p.add_argument("dataset", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="report JSON")
+    p.add_argument("--render", type=Path, default=None, help="also write ground-truth frames (folder format)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(handler=run_replay)
+
+    p = sim_sub.add_parser("tasks", help="list the tasks, their source regions and evaluation sets")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler=run_tasks)
+
+
+def _size(text: str) -> tuple[int, int]:
+    from r2rdreamer.commands.demo import parse_size
+
+    return parse_size(text)
+
+
+def run_record(args: argparse.Namespace) -> int:
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.noise import DepthNoise
+    from r2rdreamer.sim.record import record_demos
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    if args.episodes <= 0:
+        raise InputError(f"must be positive, got {args.episodes}", "--episodes")
+    task = make_task(args.task)
+    known = {c.name: c for c in DEFAULT_CAMERAS}
+    names = [c.strip() for c in args.cameras.split(",") if c.strip()]
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise InputError(f"unknown camera {unknown[0] if unknown else ''!r}; expected some of {sorted(known)}", "--cameras")
+    fmt = output_format(args.out, args.format)
+    check_output_path(args.out, args.overwrite)
+    env = TabletopEnv(task, tuple(known[n] for n in names), _size(args.size))
+    failures: list = []
+    quiet = args.quiet or not sys.stderr.isatty()
+    with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:
+        def demos():
+            for ep in record_demos(env, args.episodes, args.seed, DepthNoise() if args.noise else None, failures=failures):
+                yield ep
+                bar.update(1)
+
+        n = write_dataset(demos(), args.out, fmt, overwrite=args.overwrite)
+    print(f"recorded {n} {task.name} demos to {args.out} ({fmt}); expert failures skipped: {len(failures)}")
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from r2rdreamer.sim.replay import Judge, report
+
+    reader = open_dataset(args.dataset)
+    if args.render is not None:
+        check_output_path(args.render, overwrite=False)
+    check_output_path(args.out, overwrite=True)
+    judge = Judge()
+    results = []
+    quiet = args.quiet or not sys.stderr.isatty()
+
+    def truths():
+        for ep in tqdm(reader, total=len(reader), unit="episode", disable=quiet, file=sys.stderr):
+            result, truth, store = judge.replay(ep, render=args.render is not None)
+            results.append(result)
+            if truth is None:
+                continue
+            try:
+                yield truth
+            finally:
+                store.close()
+
+    if args.render is not None:
+        write_dataset(truths(), args.render, "folder")
+    else:
+        for _ in truths():
+            pass
+    summary = report(results)
+    with atomic_output(args.out, overwrite=True) as tmp:
+        tmp.write_text(json.dumps(summary, indent=1))
+    print(f"replayed {summary['episodes']} episodes: success rate {summary['success_rate']:.3f} -> {args.out}")
+    return 0
+
+
+def run_tasks(args: argparse.Namespace) -> int:
+    from r2rdreamer.sim.tasks import TASKS
+
+    out = []
+    for name, cls in TASKS.items():
+        task = cls()
+        evaluation = task.evaluation_set()
+        out.append({
+            "task": name, "instruction": task.instruction, "fps": task.fps,
+            "objects": [{"name": o.name, "label": o.label, "fixture": o.fixture,
+                         "source_region": {"x": o.source.x, "y": o.source.y, "yaw": o.source.yaw},
+                         "workspace": {"x": o.workspace.x, "y": o.workspace.y, "yaw": o.workspace.yaw}}
+                        for o in task.objects],
+            "evaluation_set": [{k: [round(float(v[0, 3]), 4), round(float(v[1, 3]), 4)] for k, v in poses.items()}
+                               for poses in evaluation],
+        })
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    for t in out:
+        print(f"{t['task']}: {t['instruction']!r} at {t['fps']:g} Hz; {len(t['evaluation_set'])} evaluation configurations")
+        for o in t["objects"]:
+            r = o["source_region"]
+            kind = "fixture" if o["fixture"] else "object"
+            print(f"  {o['label']} {o['name']:<12} {kind:<8} source x {r['x']} y {r['y']} yaw {tuple(round(v, 2) for v in r['yaw'])}")
+    return 0
+
+

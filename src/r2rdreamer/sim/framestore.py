@@ -1,0 +1,43 @@
+"""Disk-backed frame buffers: the simulator renders frames in time order, writers read them lazily.
+
+Frames go to ``.npy`` memory maps in a temporary folder, so recording a long episode costs disk,
+not memory; the folder is removed when the store is closed.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from r2rdreamer.frames import Frames, LoaderFrames
+
+_KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16, ())}
+
+
+class FrameStore:
+    """``num_frames`` frames of each camera and kind (rgb, depth, masks) at ``(width, height)``."""
+
+    def __init__(self, cameras: list[str], num_frames: int, size: tuple[int, int], kinds=("rgb", "depth", "masks")) -> None:
+        self.dir = Path(tempfile.mkdtemp(prefix="r2rdreamer-frames-"))
+        w, h = size
+        self.arrays: dict[tuple[str, str], np.ndarray] = {}
+        for cam in cameras:
+            for kind in kinds:
+                dtype, tail = _KINDS[kind]
+                path = self.dir / f"{cam}_{kind}.npy"
+                self.arrays[cam, kind] = np.lib.format.open_memmap(path, "w+", dtype, (num_frames, h, w) + tail)
+
+    def put(self, t: int, cam: str, kind: str, frame: np.ndarray) -> None:
+        self.arrays[cam, kind][t] = frame
+
+    def frames(self, cam: str, kind: str, length: int | None = None) -> Frames:
+        arr = self.arrays[cam, kind]
+        n = len(arr) if length is None else length
+        return LoaderFrames(n, lambda t: np.array(arr[t]), arr.shape[1:], arr.dtype)
+
+    def close(self) -> None:
+        self.arrays.clear()
+        shutil.rmtree(self.dir, ignore_errors=True)

@@ -1,0 +1,119 @@
+"""Record scripted source demonstrations as a real recorder would: RGB-D, calibration, joints,
+EE poses, gripper, actions, language. Simulator state goes only into provenance (for the judge).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from r2rdreamer.actions import ActionSpec
+from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PANDA_EE_LINK, panda_urdf
+from r2rdreamer.sim.env import TabletopEnv
+from r2rdreamer.sim.expert import densify
+from r2rdreamer.sim.framestore import FrameStore
+from r2rdreamer.sim.noise import DepthNoise
+from r2rdreamer.sim.tasks.base import Task
+from r2rdreamer.sim.world import HOME_Q
+
+HOLD_STEPS = 5  # commands repeated after the script ends, so the scene settles before the check
+
+
+@dataclass
+class Recording:
+    """One recorded demo: the episode (frames in ``store``) and whether the expert succeeded."""
+
+    episode: Episode
+    success: bool
+    reason: str
+    store: FrameStore
+
+
+def robot_description() -> RobotDescription:
+    return RobotDescription("panda", str(panda_urdf()), PANDA_BASE_LINK, PANDA_EE_LINK, PANDA_ARM_JOINTS)
+
+
+def sim_provenance(task: Task, poses: dict[str, np.ndarray], q_start: np.ndarray, seed: int | None,
+                   attempt: int | None = None, source_episode: str | None = None) -> Provenance:
+    """Provenance with the judge's block: task, initial object poses and robot start."""
+    extra = {"sim": {"task": task.name, "q_start": np.asarray(q_start).tolist(), "attempt": attempt,
+                     "initial_object_poses": {k: np.asarray(v).tolist() for k, v in poses.items()}}}
+    return Provenance(source="r2rdreamer.sim", source_episode=source_episode, seed=seed, extra=extra)
+
+
+def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, store: FrameStore | None,
+                rng: np.random.Generator | None = None, noise: DepthNoise | None = None):
+    """Step ``commands (T, 4, 4)`` / ``grippers (T,)``, rendering frame t before command t.
+
+    Returns joints ``(T, 7)``, measured ``T_world_ee (T, 4, 4)``, commanded gripper ``(T,)`` and the
+    number of commands whose IK did not converge.
+    """
+    n = len(commands)
+    q, ee, grip = np.zeros((n, 7)), np.zeros((n, 4, 4)), np.zeros(n)
+    ik_failures, current_grip = 0, 0.0
+    for t in range(n):
+        q[t], ee[t], grip[t] = env.joint_positions(), env.T_world_ee(), current_grip
+        if store is not None:
+            for cam, (rgb, depth, labels) in env.observe().items():
+                if noise is not None:
+                    depth = noise.apply(depth, rgb, rng)
+                store.put(t, cam, "rgb", rgb)
+                store.put(t, cam, "depth", depth)
+                store.put(t, cam, "masks", labels)
+        ik_failures += not env.step(commands[t], grippers[t]).converged
+        current_grip = float(grippers[t])
+    for _ in range(HOLD_STEPS):
+        env.step(commands[-1], grippers[-1])
+    return q, ee, grip, ik_failures
+
+
+def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str, seed: int, attempt: int = 0,
+                noise: DepthNoise | None = None, q_start: np.ndarray = HOME_Q) -> Recording:
+    """Reset to ``poses``, run the scripted expert, and return the recorded episode."""
+    task = env.task
+    env.reset(poses, q_start)
+    start = env.object_poses()
+    commands, grippers = densify(env.T_world_ee(), 0.0, task.expert(start, env.T_world_ee()), task.fps)
+    store = FrameStore(list(env.renderers), len(commands), env.size)
+    rng = np.random.default_rng([seed, attempt, 1])  # depth noise
+    q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, noise)
+    ok, reason = env.success()
+    spec = ActionSpec()
+    cameras = {name: CameraStream(name, store.frames(name, "rgb"), cam.K(*env.size), cam.T_world_cam,
+                                  store.frames(name, "depth"), store.frames(name, "masks"))
+               for name, cam in env.world.cameras.items()}
+    episode = Episode(
+        episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,
+        robot=RobotStream(robot_description(), q, ee, grip), actions=spec.encode(commands, grippers), action_spec=spec,
+        object_names={o.label: o.name for o in task.objects},
+        provenance=sim_provenance(task, poses, q_start, seed, attempt),
+    )
+    return Recording(episode, ok, reason, store)
+
+
+def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None = None,
+                 max_attempts: int | None = None, failures: list | None = None) -> Iterator[Episode]:
+    """Yield ``num`` successful demos from source-region placements seeded by ``(seed, attempt)``.
+
+    Each episode's frames are released once the consumer asks for the next one. Failed expert
+    runs are skipped and reported in ``failures`` as ``(attempt, reason)``.
+    """
+    done, attempt = 0, 0
+    max_attempts = max_attempts or 3 * num
+    while done < num and attempt < max_attempts:
+        poses = env.task.sample_poses(np.random.default_rng([seed, attempt]))
+        rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, noise)
+        try:
+            if rec.success:
+                yield rec.episode
+                done += 1
+            elif failures is not None:
+                failures.append((attempt, rec.reason))
+        finally:
+            rec.store.close()
+        attempt += 1
+    if done < num:
+        raise RuntimeError(f"only {done} of {num} demos succeeded in {max_attempts} attempts")

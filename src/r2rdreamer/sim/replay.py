@@ -1,0 +1,94 @@
+"""The judge: replay an episode's actions open-loop from its recorded initial state and check success."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from r2rdreamer.episode import CameraStream, Episode, RobotStream
+from r2rdreamer.errors import InputError
+from r2rdreamer.sim.env import TabletopEnv
+from r2rdreamer.sim.framestore import FrameStore
+from r2rdreamer.sim.record import run_episode
+from r2rdreamer.sim.tasks import make_task
+from r2rdreamer.sim.world import CameraSpec
+
+
+@dataclass
+class ReplayResult:
+    episode_id: str
+    task: str
+    success: bool
+    reason: str
+    ik_failures: int
+    final_object_poses: dict[str, list]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"episode_id": self.episode_id, "task": self.task, "success": self.success, "reason": self.reason,
+                "ik_failures": self.ik_failures}
+
+
+def sim_block(episode: Episode) -> dict[str, Any]:
+    """The simulator provenance an episode needs to be replayed."""
+    block = episode.provenance.extra.get("sim")
+    if not isinstance(block, dict) or "initial_object_poses" not in block or "task" not in block:
+        raise InputError("has no simulator provenance (task and initial object poses); only datasets recorded "
+                         "with `r2rdreamer sim record`, or augmented from one, can be replayed",
+                         f"episode {episode.episode_id}")
+    if episode.action_spec.kind != "ee_pose_absolute":
+        raise InputError(f"replay needs absolute EE-pose actions, not {episode.action_spec.kind}",
+                         f"episode {episode.episode_id}: action_spec")
+    return block
+
+
+class Judge:
+    """Replays episodes; keeps one simulator per (task, cameras, image size)."""
+
+    def __init__(self) -> None:
+        self._envs: dict[tuple, TabletopEnv] = {}
+
+    def env(self, task_name: str, episode: Episode | None) -> TabletopEnv:
+        cameras: tuple[CameraSpec, ...] = ()
+        size = None
+        if episode is not None:
+            cams = list(episode.cameras.values())
+            size = cams[0].image_size
+            cameras = tuple(CameraSpec.from_calibration(c.name, c.K, c.T_world_cam[0], c.image_size) for c in cams)
+        key = (task_name, size, tuple((c.name, c.T_world_cam.tobytes(), c.fovy_deg) for c in cameras))
+        if key not in self._envs:
+            task = make_task(task_name)
+            self._envs[key] = TabletopEnv(task, cameras, size) if cameras else TabletopEnv(task, size=None)
+        return self._envs[key]
+
+    def replay(self, episode: Episode, render: bool = False) -> tuple[ReplayResult, Episode | None, FrameStore | None]:
+        """Run ``episode``'s actions; with ``render`` also return the ground-truth frames as an episode."""
+        block = sim_block(episode)
+        if render and any(not c.has_calibration or not c.is_static for c in episode.cameras.values()):
+            raise InputError("rendering ground truth needs static, calibrated cameras", f"episode {episode.episode_id}")
+        env = self.env(block["task"], episode if render else None)
+        poses = {k: np.asarray(v, dtype=np.float64) for k, v in block["initial_object_poses"].items()}
+        missing = [o.name for o in env.task.objects if o.name not in poses]
+        if missing:
+            raise InputError(f"no initial pose for object {missing[0]!r}", f"episode {episode.episode_id}: provenance")
+        env.reset(poses, np.asarray(block.get("q_start"), dtype=np.float64))
+        commands, grippers = episode.action_spec.decode(episode.actions)
+        store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
+        q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
+        ok, reason = env.success()
+        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures,
+                              {k: v.tolist() for k, v in env.object_poses().items()})
+        truth = None
+        if store is not None:
+            cameras = {n: CameraStream(n, store.frames(n, "rgb"), c.K, c.T_world_cam, store.frames(n, "depth"),
+                                       store.frames(n, "masks")) for n, c in episode.cameras.items()}
+            truth = replace(episode, cameras=cameras, robot=RobotStream(episode.robot.description, q, ee, grip))
+        return result, truth, store
+
+
+def report(results: list[ReplayResult]) -> dict[str, Any]:
+    n = len(results)
+    wins = sum(r.success for r in results)
+    return {"episodes": n, "successes": wins, "success_rate": wins / n if n else 0.0,
+            "per_episode": [r.to_dict() for r in results]}

@@ -1,0 +1,56 @@
+"""Camera conventions, IK and determinism of the simulated world."""
+
+import numpy as np
+
+from r2rdreamer.geometry.camera import project
+from r2rdreamer.sim.env import TabletopEnv
+from r2rdreamer.sim.tasks import TASKS, make_task
+from r2rdreamer.sim.tasks.build_bridge import BuildBridge
+
+
+def test_depth_and_labels_agree_with_calibration():
+    """Unprojected table depth lies on z = 0; object tops project onto their labels at their depth."""
+    task = BuildBridge()
+    env = TabletopEnv(task, size=(160, 120))
+    env.reset(task.sample_poses(np.random.default_rng(0)))
+    for name, (rgb, depth, labels) in env.observe().items():
+        cam = env.world.cameras[name]
+        K, T = cam.K(160, 120), cam.T_world_cam
+        v, u = np.nonzero((labels == 0) & (depth > 0))
+        z = depth[v, u]
+        p = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], 1) @ T[:3, :3].T + T[:3, 3]
+        table = (p[:, 2] > -0.05) & (p[:, 2] < 0.02)
+        assert table.mean() > 0.5 and np.median(np.abs(p[table, 2])) < 1e-4
+        for obj in task.objects:
+            top = env.object_pose(obj.name)[:3, 3] + [0, 0, 0.99 * obj.resting_z]
+            p_cam = np.linalg.inv(T) @ np.r_[top, 1.0]
+            uu, vv = np.round(project(K, p_cam[:3])).astype(int)
+            assert labels[vv, uu] == obj.label
+            assert abs(depth[vv, uu] - p_cam[2]) < 0.01
+    env.close()
+
+
+def test_ik_reaches_workspace_poses():
+    task = BuildBridge()
+    env = TabletopEnv(task)
+    env.reset(task.sample_poses(np.random.default_rng(0)))
+    rng = np.random.default_rng(1)
+    T0 = env.T_world_ee()
+    results = []
+    for _ in range(50):
+        T = T0.copy()
+        T[:3, 3] = rng.uniform([0.3, -0.3, 0.03], [0.65, 0.3, 0.4])
+        results.append(env.controller.ik(T, env.joint_positions()))
+    assert sum(r.converged for r in results) >= 49
+    assert max(r.pos_err for r in results if r.converged) < 1e-3
+
+
+def test_evaluation_sets_are_fixed_and_held_out():
+    for name in TASKS:
+        task = make_task(name)
+        a, b = task.evaluation_set(), task.evaluation_set()
+        assert len(a) == 32
+        assert all(np.array_equal(x[k], y[k]) for x, y in zip(a, b) for k in x)
+        for poses in a:
+            for obj in task.objects:
+                assert not obj.source.contains(poses[obj.name][:2, 3]), (name, obj.name)
