@@ -27,7 +27,7 @@ def _replay(path, report, *extra) -> dict:
     return json.loads(report.read_text())
 
 
-@pytest.mark.parametrize("task", ["pot_food", "hang_cup", "build_bridge"])
+@pytest.mark.parametrize("task", ["pot_food", "hang_cup", "build_bridge", "cover_object"])
 def test_recorded_demos_replay_successfully(tmp_path, task):
     data = _record(tmp_path, task, 2)
     ep = open_dataset(data).episode(0)

@@ -54,3 +54,42 @@ def test_evaluation_sets_are_fixed_and_held_out():
         for poses in a:
             for obj in task.objects:
                 assert not obj.source.contains(poses[obj.name][:2, 3]), (name, obj.name)
+
+
+def test_two_pass_renderer_matches_mujoco_renderer():
+    """Our colour + (segmentation, depth) passes give mujoco.Renderer's pixels exactly."""
+    import mujoco
+
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    task = make_task("cover_object")  # rigid objects and a cloth (flex) label
+    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], size=(96, 72))
+    env.reset(task.sample_poses(np.random.default_rng(0)))
+    rgb, depth, labels = env.observe()["front"]
+    ref = mujoco.Renderer(env.world.model, 72, 96)
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = [1, 1, 1, 0, 1, 1]
+    for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
+        ref.scene.flags[flag] = False
+    ref.update_scene(env.world.data, "front", option)
+    np.testing.assert_array_equal(rgb, ref.render())
+    ref.enable_depth_rendering()
+    ref_depth = ref.render()
+    ref.disable_depth_rendering()
+    far = env.world.model.vis.map.zfar * env.world.model.stat.extent
+    surface = ref_depth < 0.999 * far
+    np.testing.assert_array_equal(depth[surface], ref_depth[surface])
+    assert (depth[~surface] == 0).all()
+    ref.enable_segmentation_rendering()
+    seg = ref.render()
+    expected = np.zeros_like(labels)
+    geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+    flex = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_FLEX)
+    body_label = {env.body[o.name]: o.label for o in task.objects if o.cloth is None}
+    geom_labels = np.array([body_label.get(int(b), 0) for b in env.world.model.geom_bodyid])
+    expected[geom] = geom_labels[seg[..., 0][geom]]
+    expected[flex] = task.object("cloth").label
+    np.testing.assert_array_equal(labels, expected)
+    assert set(np.unique(labels)) == {0, 1, 2, 3}
+    ref.close()
+    env.close()

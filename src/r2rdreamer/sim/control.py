@@ -63,8 +63,10 @@ class Controller:
             q = np.clip(q + scale * dq, self.q_low, self.q_high)
         return IKResult(q, pe, re, pe < self.pos_tol and re < self.rot_tol)
 
-    def step(self, T_world_ee: np.ndarray, gripper: float) -> IKResult:
-        """Apply one command (EE pose target, gripper in [0, 1]) and simulate one control period."""
+    def step(self, T_world_ee: np.ndarray, gripper: float, after_substep=None) -> IKResult:
+        """Apply one command (EE pose target, gripper in [0, 1]) and simulate one control period.
+
+        ``after_substep(data)`` runs after every physics step (e.g. to carry pinched cloth)."""
         w = self.world
         q_now = w.data.ctrl[w.arm_act].copy()
         result = self.ik(T_world_ee, q_now)
@@ -73,4 +75,6 @@ class Controller:
         for k in range(1, self.substeps + 1):
             w.data.ctrl[w.arm_act] = q_now + (result.q - q_now) * (k / self.substeps)
             mujoco.mj_step(w.model, w.data)
+            if after_substep is not None:
+                after_substep(w.data)
         return result

@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from r2rdreamer.sim.cloth import CLOTH_CONTACT_BIT, ClothHandle, add_cloth
 from r2rdreamer.sim.control import Controller, IKResult
 from r2rdreamer.sim.render import CameraRenderer
 from r2rdreamer.sim.tasks.base import SimObject, SimState, Task
@@ -13,7 +14,6 @@ from r2rdreamer.sim.world import DEFAULT_CAMERAS, HOME_Q, CameraSpec, add_enviro
 
 _GEOM_TYPES = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE}
-SETTLE_S = 0.3  # objects drop onto the table this long before the first frame
 
 
 def _add_object(spec: mujoco.MjSpec, obj: SimObject) -> None:
@@ -26,7 +26,7 @@ def _add_object(spec: mujoco.MjSpec, obj: SimObject) -> None:
         size = list(g.size) + [0.0] * (3 - len(g.size))
         geom = body.add_geom(name=f"{obj.name}_g{i}", type=_GEOM_TYPES[g.type], size=size, pos=list(g.pos),
                              quat=list(quat), rgba=list(g.rgba), friction=[obj.friction, obj.torsional_friction, 0.001],
-                             condim=4, solref=[0.01, 1.0])
+                             condim=4, solref=[0.01, 1.0], conaffinity=1 | CLOTH_CONTACT_BIT)
         if not obj.fixture:
             geom.mass = mass_each
 
@@ -45,17 +45,24 @@ class TabletopEnv:
         spec = robot_spec()
         add_environment(spec, cameras)
         for obj in task.objects:
-            _add_object(spec, obj)
+            if obj.cloth is not None:
+                add_cloth(spec, obj.cloth)
+            else:
+                _add_object(spec, obj)
         self.world = compile_world(spec, cameras)
         m = self.world.model
-        self.body = {o.name: m.body(o.name).id for o in task.objects}
+        self.cloths = {o.name: ClothHandle(m, o.cloth, self.world.ee_body) for o in task.objects if o.cloth}
+        self.body = {o.name: m.body(o.name).id for o in task.objects if o.cloth is None}
         self.body["table"] = int(m.geom("table").bodyid[0])
-        self._table_geom = m.geom("table").id
-        self.label_of_body = {self.body[o.name]: o.label for o in task.objects}
+        self.label_of_body = {self.body[o.name]: o.label for o in task.objects if o.cloth is None}
         geom_labels = np.array([self.label_of_body.get(int(b), 0) for b in m.geom_bodyid], np.uint16)
+        flex_labels = np.zeros(m.nflex, np.uint16)
+        for o in task.objects:
+            if o.cloth is not None:
+                flex_labels[self.cloths[o.name].flex_id] = o.label
         self.controller = Controller(self.world, task.fps)
         self.size = size
-        self.renderers = {c.name: CameraRenderer(self.world, c.name, size[0], size[1], geom_labels)
+        self.renderers = {c.name: CameraRenderer(self.world, c.name, size[0], size[1], geom_labels, flex_labels)
                           for c in cameras} if size else {}
 
     # ----------------------------------------------------------------- state
@@ -69,6 +76,9 @@ class TabletopEnv:
         w.data.ctrl[w.finger_act] = 0.04
         for obj in self.task.objects:
             T = np.asarray(poses[obj.name], dtype=np.float64)
+            if obj.cloth is not None:
+                self.cloths[obj.name].place(w.data, T)
+                continue
             quat = Rotation.from_matrix(T[:3, :3]).as_quat(scalar_first=True)
             if obj.fixture:
                 mocap = w.model.body_mocapid[self.body[obj.name]]
@@ -77,11 +87,19 @@ class TabletopEnv:
                 adr = w.model.jnt_qposadr[w.model.body_jntadr[self.body[obj.name]]]
                 w.data.qpos[adr:adr + 3], w.data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
         mujoco.mj_forward(w.model, w.data)
-        for _ in range(int(SETTLE_S / w.model.opt.timestep)):
+        for _ in range(int(self.task.settle_s / w.model.opt.timestep)):
             mujoco.mj_step(w.model, w.data)
 
     def step(self, T_world_ee: np.ndarray, gripper: float) -> IKResult:
-        return self.controller.step(T_world_ee, gripper)
+        if not self.cloths:
+            return self.controller.step(T_world_ee, gripper)
+        for cloth in self.cloths.values():
+            cloth.update_pinch(self.world.data, gripper)
+        return self.controller.step(T_world_ee, gripper, self._hold_cloths)
+
+    def _hold_cloths(self, data: mujoco.MjData) -> None:
+        for cloth in self.cloths.values():
+            cloth.hold(data)
 
     def joint_positions(self) -> np.ndarray:
         return self.world.data.qpos[self.world.arm_qpos].copy()
@@ -90,6 +108,11 @@ class TabletopEnv:
         return self.world.T_world_ee()
 
     def object_pose(self, name: str) -> np.ndarray:
+        """``T_world_obj``; for a cloth, its vertex centroid with the world's orientation."""
+        if name in self.cloths:
+            T = np.eye(4)
+            T[:3, 3] = self.cloths[name].vertices(self.world.data).mean(axis=0)
+            return T
         d, b = self.world.data, self.body[name]
         T = np.eye(4)
         T[:3, :3] = d.xmat[b].reshape(3, 3)

@@ -122,7 +122,7 @@ def add_environment(spec: mujoco.MjSpec, cameras: tuple[CameraSpec, ...]) -> Non
     table_mat = spec.add_material(name="table_mat", texrepeat=[8, 8])
     table_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table_tex"
     wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(TABLE_HALF), material="table_mat",
-                pos=[TABLE_CENTRE_X, 0, -TABLE_HALF[2]], friction=[1.0, 0.01, 0.001])
+                pos=[TABLE_CENTRE_X, 0, -TABLE_HALF[2]], friction=[1.0, 0.01, 0.001], conaffinity=3)  # 2: cloth
     for cam in cameras:
         T = cam.T_world_cam
         R_mj = T[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV -> MuJoCo camera axes

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from r2rdreamer.sim.cloth import ClothSpec
 from r2rdreamer.sim.expert import Waypoint
 
 EVALUATION_SEED = 20_260_000  # evaluation configurations are drawn from seeds EVALUATION_SEED + i
@@ -59,6 +60,7 @@ class SimObject:
     fixture: bool = False
     friction: float = 1.2
     torsional_friction: float = 0.01  # metres: resists twisting in a pinch grasp
+    cloth: ClothSpec | None = None  # a deformable object: no geoms, its pose places the flat cloth
 
 
 def pose(x: float, y: float, z: float, yaw: float) -> np.ndarray:
@@ -80,6 +82,7 @@ class Task(ABC):
     instruction: str = ""
     objects: tuple[SimObject, ...] = field(default_factory=tuple)
     fps: float = 10.0
+    settle_s: float = 0.3  # objects (and cloth) settle this long before the first frame
 
     def object(self, name: str) -> SimObject:
         return next(o for o in self.objects if o.name == name)
@@ -138,6 +141,10 @@ class SimState:
     def touching(self, a: str, b: str) -> bool:
         """Whether objects ``a`` and ``b`` (or ``"table"``) are in contact."""
         return self._env.in_contact(a, b)
+
+    def cloth_vertices(self, name: str) -> np.ndarray:
+        """``(N, 3)`` world positions of a cloth's vertices."""
+        return self._env.cloths[name].vertices(self._env.world.data)
 
     def touched_geoms(self, a: str, b: str) -> set[str]:
         """Names of ``b``'s geoms (``<b>_g<i>``) that ``a`` touches."""
