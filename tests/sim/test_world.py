@@ -93,3 +93,25 @@ def test_two_pass_renderer_matches_mujoco_renderer():
     assert set(np.unique(labels)) == {0, 1, 2, 3}
     ref.close()
     env.close()
+
+
+def test_several_renderers_alive_or_freed_in_turn_keep_rendering():
+    """GL contexts of closed or garbage-collected worlds must not break the ones in use."""
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    task = make_task("build_bridge")
+    poses = task.sample_poses(np.random.default_rng(0))
+    alive = []
+    for size, close in (((64, 48), True), ((96, 72), False), ((80, 60), False)):
+        env = TabletopEnv(task, DEFAULT_CAMERAS[:1], size)
+        env.reset(poses)
+        _, depth, labels = env.observe()["front"]
+        assert (depth > 0).mean() > 0.8 and set(np.unique(labels)) == {0, 1, 2, 3}
+        if close:
+            env.close()
+        else:
+            alive.append(env)
+    del env
+    alive.pop(0)  # garbage-collect one while another is still used
+    _, depth, _ = alive[0].observe()["front"]
+    assert (depth > 0).mean() > 0.8

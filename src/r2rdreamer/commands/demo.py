@@ -12,6 +12,7 @@ import json
 import shutil
 from pathlib import Path
 
+from r2rdreamer.commands.options import parse_size
 from r2rdreamer.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.summary import summarize
@@ -27,16 +28,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default="320x240", help="WIDTHxHEIGHT")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(handler=run_demo)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"expected WIDTHxHEIGHT, got {text!r}", "--size") from None
-    if w <= 0 or h <= 0:
-        raise InputError(f"size must be positive, got {text!r}", "--size")
-    return w, h
 
 
 def run_demo(args: argparse.Namespace) -> int:

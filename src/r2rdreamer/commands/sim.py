@@ -9,6 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from r2rdreamer.commands.options import parse_size
 from r2rdreamer.errors import InputError
 from r2rdreamer.io import FORMATS, open_dataset, output_format, write_dataset
 from r2rdreamer.io.base import atomic_output, check_output_path
@@ -43,12 +44,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_tasks)
 
 
-def _size(text: str) -> tuple[int, int]:
-    from r2rdreamer.commands.demo import parse_size
-
-    return parse_size(text)
-
-
 def run_record(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.noise import DepthNoise
@@ -66,7 +61,7 @@ def run_record(args: argparse.Namespace) -> int:
         raise InputError(f"unknown camera {unknown[0] if unknown else ''!r}; expected some of {sorted(known)}", "--cameras")
     fmt = output_format(args.out, args.format)
     check_output_path(args.out, args.overwrite)
-    env = TabletopEnv(task, tuple(known[n] for n in names), _size(args.size))
+    env = TabletopEnv(task, tuple(known[n] for n in names), parse_size(args.size))
     failures: list = []
     quiet = args.quiet or not sys.stderr.isatty()
     with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:

@@ -17,6 +17,13 @@ from r2rdreamer.sim.world import World
 MAX_SCENE_GEOMS = 10_000
 
 
+def _gl_context(width: int, height: int):
+    """An offscreen GL context whose lifetime this module manages (its own ``__del__`` would free
+    it behind our back, and an ``MjrContext`` freed in another current context corrupts that one)."""
+    owned = type("OwnedGLContext", (mujoco.GLContext,), {"__del__": lambda self: None})
+    return owned(width, height)
+
+
 class CameraRenderer:
     """Renders one camera of a ``World`` at ``(width, height)``; shadows and reflections off.
 
@@ -31,7 +38,7 @@ class CameraRenderer:
         self.world, self.width, self.height = world, width, height
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-        self.gl = mujoco.GLContext(width, height)
+        self.gl = _gl_context(width, height)
         self.gl.make_current()
         self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
@@ -96,4 +103,17 @@ class CameraRenderer:
         return lut[np.clip(segimage, 0, len(lut) - 1)]
 
     def close(self) -> None:
+        """Free the MuJoCo render context inside its own GL context, then the GL context."""
+        if self.context is None:
+            return
+        self.gl.make_current()
+        self.context.free()
+        self.context = None
         self.gl.free()
+
+    def __del__(self) -> None:
+        if getattr(self, "context", None) is not None:
+            try:
+                self.close()
+            except Exception:  # at interpreter exit EGL may already be torn down
+                pass
