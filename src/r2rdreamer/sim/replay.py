@@ -13,7 +13,7 @@ from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.framestore import FrameStore
 from r2rdreamer.sim.record import run_episode
 from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import CameraSpec
+from r2rdreamer.sim.world import HOME_Q, CameraSpec
 
 
 @dataclass
@@ -72,7 +72,11 @@ class Judge:
         missing = [o.name for o in env.task.objects if o.name not in poses]
         if missing:
             raise InputError(f"no initial pose for object {missing[0]!r}", f"episode {episode.episode_id}: provenance")
-        env.reset(poses, np.asarray(block.get("q_start"), dtype=np.float64))
+        q_start = np.asarray(block["q_start"], dtype=np.float64) if block.get("q_start") is not None else HOME_Q
+        if q_start.shape != HOME_Q.shape:
+            raise InputError(f"q_start has {q_start.size} joints, the Panda has {HOME_Q.size}",
+                             f"episode {episode.episode_id}: provenance")
+        env.reset(poses, q_start)
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
         q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)

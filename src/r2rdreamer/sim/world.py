@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from r2rdreamer.errors import InputError
 from r2rdreamer.geometry.camera import intrinsics_from_fovy, look_at
 from r2rdreamer.robot.descriptions import (
     PANDA_ARM_JOINTS,
@@ -45,7 +46,8 @@ class CameraSpec:
         w, h = size
         fovy = float(np.rad2deg(2.0 * np.arctan(0.5 * h / K[1, 1])))
         if not np.allclose(K, intrinsics_from_fovy(fovy, w, h), atol=1e-3):
-            raise ValueError(f"camera {name!r}: the simulator renders square pixels with a centred principal point")
+            raise InputError("the simulator renders square pixels with a centred principal point; this K differs",
+                             f"cameras.{name}.K")
         return cls(name, np.asarray(T_world_cam, float), fovy)
 
     def K(self, width: int, height: int) -> np.ndarray:
@@ -112,6 +114,9 @@ def robot_spec() -> mujoco.MjSpec:
 def add_environment(spec: mujoco.MjSpec, cameras: tuple[CameraSpec, ...]) -> None:
     """Floor, table, lights and the fixed cameras (MuJoCo cameras look along -z, y up)."""
     wb = spec.worldbody
+    # No multisampling: the segmentation pass's colour ids and depth stay exact at object edges
+    # (MSAA would blend neighbouring ids), and software rendering is twice as fast.
+    spec.visual.quality.offsamples = 0
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
     wb.add_light(pos=[0.4, 0.0, 2.0], dir=[0, 0, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)

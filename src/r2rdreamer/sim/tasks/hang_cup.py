@@ -15,6 +15,7 @@ HOLE_HALF_Z = 0.02
 GRASP = np.array([0.0, -CUP_R, CUP_H - 0.013])  # tcp on the rim opposite the handle
 BAR_Z, PEG_LEN, PEG_R, PEG_TILT = 0.27, 0.1, 0.006, np.deg2rad(12)
 PEG_Y = (-0.1, 0.0, 0.1)
+TRANSIT_Z = 0.42  # tool centre point height when travelling between hooks and mugs
 FIRST_PEG, SECOND_PEG = 0, 2  # the far hook first, so the second mug never passes the first
 
 
@@ -106,9 +107,11 @@ class HangCup(Task):
         released = above(ee[2], 0.07)
         backed_off = released.copy()
         backed_off[:3, 3] -= 0.14 * axis  # out past the peg tip before travelling on
+        raised = backed_off.copy()
+        raised[2, 3] = max(raised[2, 3], TRANSIT_Z)  # above the hooks' tips
         return [
-            Waypoint(above(T_grasp, 0.16), 0.0, 1.5),
-            Waypoint(above(T_grasp, 0.06), 0.0, 0.8),
+            Waypoint(above(T_grasp, TRANSIT_Z - T_grasp[2, 3]), 0.0, 1.5),
+            Waypoint(above(T_grasp, 0.06), 0.0, 1.0),
             Waypoint(T_grasp, 0.0, 1.0),
             Waypoint(T_grasp, 1.0, 0.6),
             Waypoint(T_lifted, 1.0, 1.0),
@@ -119,6 +122,7 @@ class HangCup(Task):
             Waypoint(ee[2], 0.0, 0.5),
             Waypoint(released, 0.0, 0.8),
             Waypoint(backed_off, 0.0, 1.0),
+            Waypoint(raised, 0.0, 0.6),
         ]
 
     def success(self, state: SimState) -> tuple[bool, str]:
