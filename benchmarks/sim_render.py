@@ -2,8 +2,9 @@
 
     .venv/bin/python benchmarks/sim_render.py [--task build_bridge] [--episodes 2]
 
-Prints frames/s per resolution for recording and control steps/s for replay without
-rendering. Aim: recording >= 50 frames/s at 128x128 on this 2-core machine.
+Prints frames/s per resolution for recording (after one untimed warm-up episode, which pays
+for GL start-up and mesh upload) and control steps/s for replay without rendering.
+Aim: recording >= 50 frames/s at 128x128 on this 2-core machine.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def main() -> None:
     task = make_task(args.task)
     for size in ((128, 128), (640, 480)):
         env = TabletopEnv(task, DEFAULT_CAMERAS[:1], size)
+        record_demo(env, task.sample_poses(np.random.default_rng(99)), "warm-up", seed=99).store.close()
         frames, seconds = 0, 0.0
         for i in range(args.episodes):
             poses = task.sample_poses(np.random.default_rng(i))
