@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from r2rdreamer.errors import InputError
+from r2rdreamer.geometry.se3 import matrix_from_rot6d, rot6d_from_matrix
 
 ActionKind = Literal["ee_pose_absolute", "joint_position", "unspecified"]
 RotationFormat = Literal["axis_angle", "quat_xyzw", "rot6d"]
@@ -92,7 +93,7 @@ class ActionSpec:
         elif self.rotation == "quat_xyzw":
             r = rot.as_quat(canonical=True)
         else:
-            r = T_world_ee[:, :3, :2].transpose(0, 2, 1).reshape(-1, 6)
+            r = rot6d_from_matrix(T_world_ee[:, :3, :3])
         cols = [T_world_ee[:, :3, 3], r]
         if self.gripper:
             if gripper is None:
@@ -112,7 +113,7 @@ class ActionSpec:
         elif self.rotation == "quat_xyzw":
             R = Rotation.from_quat(r).as_matrix()
         else:
-            R = _rot6d_to_matrix(r)
+            R = matrix_from_rot6d(r)
         T = np.zeros((len(a), 4, 4))
         T[:, :3, :3] = R
         T[:, :3, 3] = a[:, :3]
@@ -149,12 +150,3 @@ class ActionSpec:
             raise InputError(f"names {d['names']} do not match the layout {list(spec.names)}", "action_spec.names")
         return spec
 
-
-def _rot6d_to_matrix(r6: np.ndarray) -> np.ndarray:
-    """Gram-Schmidt ``(N, 6)`` (first two matrix columns) into rotations ``(N, 3, 3)``."""
-    a1, a2 = r6[:, :3], r6[:, 3:]
-    b1 = a1 / np.linalg.norm(a1, axis=1, keepdims=True)
-    a2 = a2 - (b1 * a2).sum(axis=1, keepdims=True) * b1
-    b2 = a2 / np.linalg.norm(a2, axis=1, keepdims=True)
-    b3 = np.cross(b1, b2)
-    return np.stack([b1, b2, b3], axis=2)

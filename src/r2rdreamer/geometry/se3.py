@@ -8,7 +8,7 @@ Quaternions are scalar-last ``(x, y, z, w)``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from r2rdreamer.errors import InputError
 
@@ -92,3 +92,41 @@ def pos_quat_from_matrix(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     batch = T.shape[:-2]
     quat = Rotation.from_matrix(T[..., :3, :3].reshape(-1, 3, 3)).as_quat(canonical=True)
     return T[..., :3, 3].copy(), quat.reshape(batch + (4,))
+
+
+def invert(T_a_b: np.ndarray) -> np.ndarray:
+    """``T_b_a (*, 4, 4)`` from rigid ``T_a_b (*, 4, 4)`` (transpose-based, no general inverse)."""
+    T = np.asarray(T_a_b, dtype=np.float64)
+    R_t = np.swapaxes(T[..., :3, :3], -1, -2)
+    out = np.zeros_like(T)
+    out[..., :3, :3] = R_t
+    out[..., :3, 3] = -(R_t @ T[..., :3, 3:4])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def interpolate(T_a: np.ndarray, T_b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Poses ``(N, 4, 4)`` between ``T_a`` and ``T_b`` at fractions ``s (N,)`` in [0, 1]:
+    linear in translation, slerp in rotation."""
+    s = np.atleast_1d(np.asarray(s, dtype=np.float64))
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_a[:3, :3], T_b[:3, :3]])))
+    out = np.tile(np.eye(4), (len(s), 1, 1))
+    out[:, :3, :3] = slerp(s).as_matrix()
+    out[:, :3, 3] = (1.0 - s)[:, None] * T_a[:3, 3] + s[:, None] * T_b[:3, 3]
+    return out
+
+
+def rot6d_from_matrix(R: np.ndarray) -> np.ndarray:
+    """``(*, 6)``: the first two columns of rotations ``(*, 3, 3)``, column after column."""
+    R = np.asarray(R, dtype=np.float64)
+    return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
+
+
+def matrix_from_rot6d(r6: np.ndarray) -> np.ndarray:
+    """Rotations ``(*, 3, 3)`` from ``(*, 6)`` by Gram-Schmidt (inverse of ``rot6d_from_matrix``)."""
+    r6 = np.asarray(r6, dtype=np.float64)
+    a1, a2 = r6[..., :3], r6[..., 3:]
+    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
+    a2 = a2 - (b1 * a2).sum(axis=-1, keepdims=True) * b1
+    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
+    return np.stack([b1, b2, np.cross(b1, b2)], axis=-1)
