@@ -1,0 +1,1 @@
+"""Occlusion-aware projection of the edited scene into masked control frames (paper sec. 3.2)."""
