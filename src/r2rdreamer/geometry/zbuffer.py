@@ -1,7 +1,9 @@
 """Z-buffer splatting of coloured, labelled point sets into a pinhole camera.
 
 Each point covers its pixel, or with ``radius = r`` the disc of pixels within r + 0.5 pixels
-of it, at its own depth; the nearest point wins every pixel. The per-pixel minimum is a
+of it; the nearest point wins every pixel. A point spilling onto a neighbouring pixel competes
+with a depth raised by ``spill_penalty`` (relative, per pixel of offset), so on a continuous
+surface every pixel keeps the point that projects into it and the disc only fills gaps. The per-pixel minimum is a
 ``scatter_reduce`` over flat pixel indices (torch, already a dependency through lerobot), so
 the cost is linear in the number of splatted samples.
 """
@@ -50,7 +52,8 @@ def disc_offsets(radius: int) -> np.ndarray:
 
 
 def splat(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.ndarray | None = None,
-          labels: np.ndarray | None = None, radius: int = 0, near: float = 1e-3) -> Splatted:
+          labels: np.ndarray | None = None, radius: int = 0, near: float = 1e-3,
+          spill_penalty: float = 0.02) -> Splatted:
     """Render points into a camera with a z-buffer.
 
     Args:
@@ -61,6 +64,8 @@ def splat(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.nd
         labels: ``(N,)`` integer labels (default 0).
         radius: splat radius in pixels (0 = one pixel per point).
         near: points with ``z <= near`` are behind the camera and dropped.
+        spill_penalty: relative depth added per pixel of offset when a point covers a
+            neighbouring pixel (the returned depth is always the point's own z).
     """
     p_cam = np.asarray(p_cam, dtype=np.float64)
     if p_cam.ndim != 2 or p_cam.shape[1] != 3:
@@ -80,7 +85,8 @@ def splat(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.nd
     inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
     pix = torch.from_numpy(v[inside] * w + u[inside])
     point_t = torch.from_numpy(point[inside])
-    z = torch.from_numpy(p_cam[:, 2].astype(np.float32))[point_t]
+    spill = np.repeat(np.hypot(offsets[:, 0], offsets[:, 1])[None], len(front), axis=0).reshape(-1)[inside]
+    z = torch.from_numpy((p_cam[point[inside], 2] * (1.0 + spill_penalty * spill)).astype(np.float32))
     zmin = torch.full((w * h,), float("inf")).scatter_reduce(0, pix, z, "amin")
     winner = z <= zmin[pix]
     index = torch.full((w * h,), EMPTY, dtype=torch.int64).scatter_reduce(

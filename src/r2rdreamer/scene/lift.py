@@ -1,0 +1,67 @@
+"""Lift one source frame into world-frame point sets: task objects (from label masks + depth),
+the environment (every other valid depth pixel, robot pixels excluded) and the robot mask
+(from the robot model alone, no segmentation model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from r2rdreamer.geometry.camera import depth_to_points, transform_points
+from r2rdreamer.geometry.se3 import invert
+from r2rdreamer.geometry.zbuffer import splat
+
+ROBOT_DEPTH_TOL_M = 0.01  # a pixel is the robot's when its depth is within this of the model's
+
+
+@dataclass(frozen=True)
+class PointSet:
+    """Points ``(N, 3)`` in the world frame, their colours ``(N, 3)`` uint8 and source pixels ``(N,)``
+    (flat index ``v * W + u`` in the frame they were lifted from)."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    pixels: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+@dataclass(frozen=True)
+class LiftedFrame:
+    objects: dict[int, PointSet]  # label id -> points of that object
+    environment: PointSet
+    robot_mask: np.ndarray  # (H, W) bool
+
+
+def robot_mask(robot_points_world: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+               tol: float = ROBOT_DEPTH_TOL_M, radius: int = 1) -> np.ndarray:
+    """``bool (H, W)``: pixels where the posed robot model is the visible surface (its splatted
+    depth agrees with the measured depth) or where depth is missing inside its silhouette."""
+    h, w = depth.shape
+    model = splat(transform_points(invert(T_world_cam), robot_points_world), K, (w, h), radius=radius)
+    near_model = np.abs(depth - model.depth) < tol
+    return model.hit & (near_model | (depth <= 0))
+
+
+def lift_frame(rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray | None, K: np.ndarray,
+               T_world_cam: np.ndarray, robot: np.ndarray | None = None) -> LiftedFrame:
+    """Split a frame into object, environment and robot parts.
+
+    Args:
+        rgb: ``uint8 (H, W, 3)``; depth: ``float32 (H, W)`` metres; labels: ``(H, W)`` object ids
+            (0 = none) or None; robot: ``bool (H, W)`` robot pixels (see ``robot_mask``) or None.
+    """
+    h, w = depth.shape
+    robot = np.zeros((h, w), bool) if robot is None else robot
+    labels = np.zeros((h, w), np.int32) if labels is None else labels
+    flat_rgb = rgb.reshape(-1, 3)
+
+    def lift(mask: np.ndarray) -> PointSet:
+        points, pixels = depth_to_points(depth, K, T_world_cam, mask)
+        return PointSet(points, flat_rgb[pixels], pixels)
+
+    objects = {int(k): lift((labels == k) & ~robot) for k in np.unique(labels) if k != 0}
+    return LiftedFrame(objects, lift((labels == 0) & ~robot), robot)
