@@ -16,18 +16,10 @@ import time
 import numpy as np
 import torch
 
-import r2rdreamer.sim  # noqa: F401  (offscreen GL backend)
 from r2rdreamer.geometry.camera import project, transform_points
 from r2rdreamer.geometry.se3 import invert
-from r2rdreamer.projection.occlusion import backside_proxy
-from r2rdreamer.projection.render import EditedObject, ProjectionConfig, project_frame
-from r2rdreamer.robot.appearance import observed_colors
-from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PANDA_EE_LINK, panda_urdf
-from r2rdreamer.robot.model import RobotModel
-from r2rdreamer.scene.lift import lift_frame, robot_mask
-from r2rdreamer.sim.env import TabletopEnv
-from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import DEFAULT_CAMERAS
+from r2rdreamer.projection.render import ProjectionConfig, project_frame
+from r2rdreamer.sim.scene_frame import scene_frame
 
 SIZE = (640, 480)
 
@@ -52,28 +44,17 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     torch.set_num_threads(1)
-    task = make_task("pot_food")
-    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], SIZE)
-    env.reset(task.sample_poses(np.random.default_rng(0)))
-    rgb, depth, labels = env.observe()["front"]
-    cam = env.world.cameras["front"]
-    K, T = cam.K(*SIZE), cam.T_world_cam
-    panda = RobotModel(panda_urdf(), PANDA_BASE_LINK, PANDA_EE_LINK, PANDA_ARM_JOINTS)
-    robot_pts, _, _ = panda.surface_points(env.joint_positions(), 0.0)
-    lifted = lift_frame(rgb, depth, labels, K, T, robot_mask(robot_pts, depth, K, T))
-    colors, seen = observed_colors(robot_pts, rgb, depth, K, T)
-    objects = {k: EditedObject(s.points, s.colors, backside_proxy(s.points, T[:3, 3], 0.01))
-               for k, s in lifted.objects.items()}
-    n_points = len(lifted.environment) + int(seen.sum()) + sum(len(o.points) for o in objects.values())
+    f = scene_frame("pot_food", SIZE)
+    env, objects, K, T = f.lifted.environment, f.objects, f.K, f.T_world_cam
+    n_points = len(env) + len(f.robot_points) + sum(len(o.points) for o in objects.values())
     config = ProjectionConfig()
 
     def ours():
-        project_frame(objects, robot_pts[seen], colors[seen], lifted.environment.points, lifted.environment.colors,
-                      K, T, SIZE, config)
+        project_frame(objects, f.robot_points, f.robot_colors, env.points, env.colors, K, T, SIZE, config)
 
     T_cam_world = invert(T)
     all_cam = transform_points(T_cam_world, np.concatenate(
-        [lifted.environment.points, robot_pts[seen]] + [o.points for o in objects.values()]))
+        [env.points, f.robot_points] + [o.points for o in objects.values()]))
     objects_cam = [transform_points(T_cam_world, o.points) for o in objects.values()]
 
     def reference():
