@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from r2rdreamer.geometry.camera import project
 
 EMPTY = -1
 
@@ -77,24 +76,32 @@ def splat(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.nd
         raise ValueError(f"colors (N, 3) and labels (N,) must match {n} points: {colors.shape}, {labels.shape}")
     w, h = int(size[0]), int(size[1])
     front = np.flatnonzero(p_cam[:, 2] > near)
-    uv = np.rint(project(K, p_cam[front])).astype(np.int64)
+    q = p_cam[front].astype(np.float32)
+    u0 = np.rint(q[:, 0] / q[:, 2] * np.float32(K[0, 0]) + np.float32(K[0, 2])).astype(np.int64)
+    v0 = np.rint(q[:, 1] / q[:, 2] * np.float32(K[1, 1]) + np.float32(K[1, 2])).astype(np.int64)
     offsets = disc_offsets(radius)
-    u = (uv[:, None, 0] + offsets[None, :, 0]).reshape(-1)
-    v = (uv[:, None, 1] + offsets[None, :, 1]).reshape(-1)
-    point = np.repeat(front, len(offsets))
+    if len(offsets) == 1:
+        u, v, point, z = u0, v0, front, q[:, 2]
+    else:
+        u = (u0[:, None] + offsets[None, :, 0]).reshape(-1)
+        v = (v0[:, None] + offsets[None, :, 1]).reshape(-1)
+        point = np.repeat(front, len(offsets))
+        spill = np.hypot(offsets[:, 0], offsets[:, 1]).astype(np.float32)
+        z = (q[:, 2:3] * (1.0 + spill_penalty * spill[None, :])).reshape(-1)
     inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    pix = torch.from_numpy(v[inside] * w + u[inside])
-    point_t = torch.from_numpy(point[inside])
-    spill = np.repeat(np.hypot(offsets[:, 0], offsets[:, 1])[None], len(front), axis=0).reshape(-1)[inside]
-    z = torch.from_numpy((p_cam[point[inside], 2] * (1.0 + spill_penalty * spill)).astype(np.float32))
-    zmin = torch.full((w * h,), float("inf")).scatter_reduce(0, pix, z, "amin")
-    winner = z <= zmin[pix]
-    index = torch.full((w * h,), EMPTY, dtype=torch.int64).scatter_reduce(
-        0, pix[winner], point_t[winner], "amax")  # ties at equal depth: the higher index wins
-    index = index.numpy().reshape(h, w)
-    hit = index >= 0
-    safe = np.where(hit, index, 0)
-    rgb = np.where(hit[..., None], colors[safe], 0).astype(np.uint8)
-    depth = np.where(hit, p_cam[safe, 2], 0.0).astype(np.float32)
-    label = np.where(hit, labels[safe], EMPTY).astype(np.int32)
+    pix = v[inside] * w + u[inside]
+    point, z = point[inside], np.ascontiguousarray(z[inside], dtype=np.float32)
+    zmin = torch.full((w * h,), float("inf")).scatter_reduce(0, torch.from_numpy(pix), torch.from_numpy(z), "amin")
+    winner = z <= zmin.numpy()[pix]
+    flat_index = np.full(w * h, EMPTY, np.int64)
+    flat_index[pix[winner]] = point[winner]  # equal depths: the later (higher) index is written last
+    hit = flat_index >= 0
+    won = flat_index[hit]
+    rgb = np.zeros((w * h, 3), np.uint8)
+    rgb[hit] = colors[won]
+    depth = np.zeros(w * h, np.float32)
+    depth[hit] = p_cam[won, 2]
+    label = np.full(w * h, EMPTY, np.int32)
+    label[hit] = labels[won]
+    rgb, depth, label, index = rgb.reshape(h, w, 3), depth.reshape(h, w), label.reshape(h, w), flat_index.reshape(h, w)
     return Splatted(rgb, depth, label, index)

@@ -15,10 +15,33 @@ from scipy.spatial import ConvexHull, QhullError
 from r2rdreamer.geometry.zbuffer import splat
 
 
-def hidden_point_removal(p_cam: np.ndarray, gamma: float = 2.0) -> np.ndarray:
+def hidden_point_removal(p_cam: np.ndarray, gamma: float = 2.0, max_points: int = 3000) -> np.ndarray:
     """``bool (N,)``: points of ``p_cam (N, 3)`` visible from the camera origin (Katz et al.'s HPR:
-    spherical flipping with radius ``R = max|p| * 10**gamma`` and a convex hull)."""
+    spherical flipping with radius ``R = max|p| * 10**gamma`` and a convex hull).
+
+    Clouds larger than ``max_points`` are voxel-downsampled first (one representative per
+    voxel, the voxel size grown until at most ``max_points`` remain) and every point inherits
+    its voxel's visibility: the hull is the cost, and neighbouring points share visibility."""
     p = np.asarray(p_cam, dtype=np.float64)
+    if len(p) > max_points:
+        keys, first = _voxel_representatives(p, max_points)
+        return _hpr(p[first], gamma)[keys]
+    return _hpr(p, gamma)
+
+
+def _voxel_representatives(p: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """(voxel index of every point ``(N,)``, index of one representative per voxel ``(V,)``)."""
+    extent = float(np.ptp(p, axis=0).max()) or 1.0
+    size = extent / np.cbrt(max_points)
+    while True:
+        cells = np.floor((p - p.min(axis=0)) / size).astype(np.int64)
+        _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+        if len(first) <= max_points:
+            return inverse.reshape(-1), first
+        size *= 1.25
+
+
+def _hpr(p: np.ndarray, gamma: float) -> np.ndarray:
     visible = np.zeros(len(p), bool)
     if len(p) < 4:
         visible[:] = True

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from r2rdreamer.geometry.camera import transform_points
+from r2rdreamer.geometry.camera import project, transform_points
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.geometry.zbuffer import splat
 from r2rdreamer.projection.occlusion import black_fill, camvis, external_occlusion_ring, self_occlusion_holes
@@ -58,6 +58,27 @@ class ControlFrame:
     label: np.ndarray
 
 
+def _object_window(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], config: ProjectionConfig):
+    """The image window ``(u0, v0, u1, v1)`` an object's operators need (its projection plus
+    room for the CamVis patch and the external ring) and the intrinsics of that crop."""
+    front = p_cam[:, 2] > 1e-3
+    if not front.any():
+        return None
+    uv = project(K, p_cam[front])
+    lo, hi = np.floor(uv.min(axis=0)), np.ceil(uv.max(axis=0))
+    extent = float(np.sqrt(max(1.0, (hi - lo).prod())))
+    margin = int(np.ceil(config.ext_scale * extent)) + config.camvis_radius + config.splat_radius + 4
+    w, h = size
+    u0, v0 = int(max(0, lo[0] - margin)), int(max(0, lo[1] - margin))
+    u1, v1 = int(min(w, hi[0] + margin + 1)), int(min(h, hi[1] + margin + 1))
+    if u1 <= u0 or v1 <= v0:
+        return None
+    K_crop = K.copy()
+    K_crop[0, 2] -= u0
+    K_crop[1, 2] -= v0
+    return (u0, v0, u1, v1), K_crop
+
+
 def project_frame(objects: dict[int, EditedObject], robot_points: np.ndarray, robot_colors: np.ndarray,
                   env_points: np.ndarray, env_colors: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
                   size: tuple[int, int], config: ProjectionConfig = ProjectionConfig()) -> ControlFrame:
@@ -74,9 +95,15 @@ def project_frame(objects: dict[int, EditedObject], robot_points: np.ndarray, ro
         if not len(obj.points):
             continue
         p_cam = transform_points(T_cam_world, obj.points)
-        trusted = camvis(p_cam, transform_points(T_cam_world, obj.proxy), K, size, config.camvis_radius,
-                         config.hpr_gamma)
-        shown = scene.label == k
-        holes |= self_occlusion_holes(p_cam, trusted, K, size, config.splat_radius) & shown
-        holes |= external_occlusion_ring(shown, config.ext_scale)
+        b_cam = transform_points(T_cam_world, obj.proxy)
+        window = _object_window(p_cam, K, size, config)
+        if window is None:
+            continue
+        (u0, v0, u1, v1), K_crop = window
+        crop = (u1 - u0, v1 - v0)
+        shown = scene.label[v0:v1, u0:u1] == k
+        trusted = camvis(p_cam, b_cam, K_crop, crop, config.camvis_radius, config.hpr_gamma)
+        local = self_occlusion_holes(p_cam, trusted, K_crop, crop, config.splat_radius) & shown
+        local |= external_occlusion_ring(shown, config.ext_scale)
+        holes[v0:v1, u0:u1] |= local
     return ControlFrame(black_fill(scene.rgb, holes), scene.rgb, holes, scene.depth, scene.label)
