@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import torch
 
 
 EMPTY = -1
@@ -39,6 +39,47 @@ class Splatted:
     def hit(self) -> np.ndarray:
         """``bool (H, W)``: pixels covered by some point."""
         return self.index >= 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _zbuffer(p: np.ndarray, fx: float, fy: float, cx: float, cy: float, offsets: np.ndarray,
+             spill: np.ndarray, spill_penalty: float, near: float, w: int, h: int) -> np.ndarray:
+    """Flat ``(w * h,)`` index of the nearest point per pixel (-1 = none); at equal depth the
+    later point wins. Each point covers its rounded projection plus ``offsets`` (pixels), at a
+    depth raised by ``spill_penalty * spill`` (relative) off its own pixel."""
+    depth = np.full(w * h, np.inf)
+    index = np.full(w * h, -1, np.int64)
+    for i in range(p.shape[0]):
+        z = p[i, 2]
+        if z <= near:
+            continue
+        u0 = int(np.rint(p[i, 0] / z * fx + cx))
+        v0 = int(np.rint(p[i, 1] / z * fy + cy))
+        for k in range(offsets.shape[0]):
+            u, v = u0 + offsets[k, 0], v0 + offsets[k, 1]
+            if 0 <= u < w and 0 <= v < h:
+                zk = z * (1.0 + spill_penalty * spill[k])
+                pix = v * w + u
+                if zk <= depth[pix]:
+                    depth[pix] = zk
+                    index[pix] = i
+    return index
+
+
+@numba.njit(cache=True, nogil=True)
+def _gather(index: np.ndarray, colors: np.ndarray, z: np.ndarray, labels: np.ndarray):
+    """Per-pixel rgb ``(P, 3)``, depth ``(P,)`` and label ``(P,)`` of the winning points."""
+    n = index.shape[0]
+    rgb = np.zeros((n, 3), np.uint8)
+    depth = np.zeros(n, np.float32)
+    label = np.full(n, EMPTY, np.int32)
+    for pix in range(n):
+        i = index[pix]
+        if i >= 0:
+            rgb[pix, 0], rgb[pix, 1], rgb[pix, 2] = colors[i, 0], colors[i, 1], colors[i, 2]
+            depth[pix] = z[i]
+            label[pix] = labels[i]
+    return rgb, depth, label
 
 
 def disc_offsets(radius: int) -> np.ndarray:
@@ -75,33 +116,10 @@ def splat(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.nd
     if colors.shape != (n, 3) or labels.shape != (n,):
         raise ValueError(f"colors (N, 3) and labels (N,) must match {n} points: {colors.shape}, {labels.shape}")
     w, h = int(size[0]), int(size[1])
-    front = np.flatnonzero(p_cam[:, 2] > near)
-    q = p_cam[front].astype(np.float32)
-    u0 = np.rint(q[:, 0] / q[:, 2] * np.float32(K[0, 0]) + np.float32(K[0, 2])).astype(np.int64)
-    v0 = np.rint(q[:, 1] / q[:, 2] * np.float32(K[1, 1]) + np.float32(K[1, 2])).astype(np.int64)
     offsets = disc_offsets(radius)
-    if len(offsets) == 1:
-        u, v, point, z = u0, v0, front, q[:, 2]
-    else:
-        u = (u0[:, None] + offsets[None, :, 0]).reshape(-1)
-        v = (v0[:, None] + offsets[None, :, 1]).reshape(-1)
-        point = np.repeat(front, len(offsets))
-        spill = np.hypot(offsets[:, 0], offsets[:, 1]).astype(np.float32)
-        z = (q[:, 2:3] * (1.0 + spill_penalty * spill[None, :])).reshape(-1)
-    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    pix = v[inside] * w + u[inside]
-    point, z = point[inside], np.ascontiguousarray(z[inside], dtype=np.float32)
-    zmin = torch.full((w * h,), float("inf")).scatter_reduce(0, torch.from_numpy(pix), torch.from_numpy(z), "amin")
-    winner = z <= zmin.numpy()[pix]
-    flat_index = np.full(w * h, EMPTY, np.int64)
-    flat_index[pix[winner]] = point[winner]  # equal depths: the later (higher) index is written last
-    hit = flat_index >= 0
-    won = flat_index[hit]
-    rgb = np.zeros((w * h, 3), np.uint8)
-    rgb[hit] = colors[won]
-    depth = np.zeros(w * h, np.float32)
-    depth[hit] = p_cam[won, 2]
-    label = np.full(w * h, EMPTY, np.int32)
-    label[hit] = labels[won]
+    spill = np.hypot(offsets[:, 0], offsets[:, 1])
+    flat_index = _zbuffer(np.ascontiguousarray(p_cam), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
+                          float(K[1, 2]), offsets, spill, float(spill_penalty), float(near), w, h)
+    rgb, depth, label = _gather(flat_index, colors, p_cam[:, 2].astype(np.float32), labels)
     rgb, depth, label, index = rgb.reshape(h, w, 3), depth.reshape(h, w), label.reshape(h, w), flat_index.reshape(h, w)
     return Splatted(rgb, depth, label, index)

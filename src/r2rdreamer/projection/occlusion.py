@@ -35,7 +35,9 @@ def _voxel_representatives(p: np.ndarray, max_points: int) -> tuple[np.ndarray, 
     size = extent / np.cbrt(max_points)
     while True:
         cells = np.floor((p - p.min(axis=0)) / size).astype(np.int64)
-        _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+        dims = cells.max(axis=0) + 1
+        keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]  # one integer per voxel
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
         if len(first) <= max_points:
             return inverse.reshape(-1), first
         size *= 1.25
@@ -108,4 +110,6 @@ def external_occlusion_ring(footprint: np.ndarray, scale: float = 0.15, min_px: 
 
 def black_fill(control: np.ndarray, holes: np.ndarray) -> np.ndarray:
     """``C = (1 - Q) * C~ + Q * 0`` (eq. black_fill) for ``control (H, W, 3)``, ``holes (H, W)``."""
-    return np.where(holes[..., None], 0, control).astype(control.dtype)
+    out = control.copy()
+    out[holes] = 0
+    return out
