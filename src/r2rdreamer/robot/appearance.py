@@ -49,9 +49,14 @@ class RobotAppearance:
         """``bool (N,)``: samples some frame saw."""
         return self._count > 0
 
-    def colors(self) -> np.ndarray:
-        """``uint8 (N, 3)``: observed mean colour, or the material colour for unseen samples."""
+    def colors(self, current: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``uint8 (N, 3)`` sample colours: those ``current`` (``observed_colors`` of the source
+        frame being edited) saw, else the mean over observed frames, else the material colour.
+        Shading changes as links turn, so a sample's own frame is its best colour."""
         out = self.material.copy()
         seen = self.seen
         out[seen] = np.rint(self._sum[seen] / self._count[seen, None]).astype(np.uint8)
+        if current is not None:
+            colors, visible = current
+            out[visible] = colors[visible]
         return out

@@ -65,3 +65,35 @@ def lift_frame(rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray | None, K:
 
     objects = {int(k): lift((labels == k) & ~robot) for k in np.unique(labels) if k != 0}
     return LiftedFrame(objects, lift((labels == 0) & ~robot), robot)
+
+
+class FusedEnvironment:
+    """The static background of a static camera, fused over frames, so pixels the arm or an
+    object covers now are filled from frames where the background was seen. Shrinks the holes
+    the video model has to invent.
+
+    A pixel takes a frame's observation when it shows the environment (not an object, not
+    within ``margin`` pixels of the robot mask, which may miss the arm's silhouette) and is not
+    nearer than what the pixel already holds by more than ``tol`` metres: the background is
+    the farthest static surface, so anything passing in front of it is ignored."""
+
+    def __init__(self, height: int, width: int, margin: int = 2, tol: float = 0.01) -> None:
+        self.depth = np.zeros((height, width), np.float32)
+        self.rgb = np.zeros((height, width, 3), np.uint8)
+        self.margin, self.tol = margin, tol
+
+    def update(self, rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray, robot: np.ndarray) -> None:
+        """Add a frame: ``labels (H, W)`` object ids (0 = none), ``robot`` ``bool (H, W)``."""
+        import cv2
+
+        kernel = np.ones((2 * self.margin + 1, 2 * self.margin + 1), np.uint8)
+        near_robot = cv2.dilate(robot.astype(np.uint8), kernel) > 0
+        seen = (labels == 0) & ~near_robot & (depth > 0)
+        seen &= (self.depth == 0) | (depth >= self.depth - self.tol)
+        self.depth[seen] = depth[seen]
+        self.rgb[seen] = rgb[seen]
+
+    def points(self, K: np.ndarray, T_world_cam: np.ndarray) -> PointSet:
+        """The fused background lifted to world-frame points."""
+        points, pixels = depth_to_points(self.depth, K, T_world_cam)
+        return PointSet(points, self.rgb.reshape(-1, 3)[pixels], pixels)
