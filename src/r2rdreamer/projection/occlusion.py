@@ -12,6 +12,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 from scipy.spatial import ConvexHull, QhullError
 
+from r2rdreamer.geometry.camera import project
 from r2rdreamer.geometry.zbuffer import splat
 
 
@@ -77,9 +78,11 @@ def camvis(p_cam: np.ndarray, b_cam: np.ndarray, K: np.ndarray, size: tuple[int,
     proxy = splat(b_cam, K, size)
     zmin = np.where(proxy.hit, proxy.depth, np.inf)
     zmin = minimum_filter(zmin, size=2 * radius + 1, mode="constant", cval=np.inf)
-    uv = np.rint(p_cam[:, :2] / p_cam[:, 2:3] * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]).astype(int)
     w, h = size
-    inside = (p_cam[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+    front = p_cam[:, 2] > 0
+    uv = np.full((len(p_cam), 2), -1)
+    uv[front] = np.rint(project(K, p_cam[front])).astype(int)
+    inside = front & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
     in_front = np.zeros(len(p_cam), bool)
     in_front[inside] = p_cam[inside, 2] <= zmin[uv[inside, 1], uv[inside, 0]]
     return visible & in_front

@@ -86,7 +86,7 @@ def project_frame(objects: dict[int, EditedObject], robot_points: np.ndarray, ro
     T_cam_world = invert(T_world_cam)
     parts = [(env_points, env_colors, ENVIRONMENT), (robot_points, robot_colors, ROBOT)]
     parts += [(o.points, o.colors, k) for k, o in objects.items()]
-    points = np.concatenate([transform_points(T_cam_world, p) for p, _, _ in parts]) if parts else np.zeros((0, 3))
+    points = np.concatenate([transform_points(T_cam_world, p) for p, _, _ in parts])
     colors = np.concatenate([c for _, c, _ in parts])
     labels = np.concatenate([np.full(len(p), k, np.int32) for p, _, k in parts])
     scene = splat(points, K, size, colors, labels, radius=config.splat_radius)

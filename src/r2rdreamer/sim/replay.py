@@ -23,7 +23,6 @@ class ReplayResult:
     success: bool
     reason: str
     ik_failures: int
-    final_object_poses: dict[str, list]
 
     def to_dict(self) -> dict[str, Any]:
         return {"episode_id": self.episode_id, "task": self.task, "success": self.success, "reason": self.reason,
@@ -81,8 +80,7 @@ class Judge:
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
         q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
         ok, reason = env.success()
-        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures,
-                              {k: v.tolist() for k, v in env.object_poses().items()})
+        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures)
         truth = None
         if store is not None:
             cameras = {n: CameraStream(n, store.frames(n, "rgb"), c.K, c.T_world_cam, store.frames(n, "depth"),
