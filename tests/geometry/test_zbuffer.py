@@ -52,3 +52,37 @@ def test_points_behind_the_camera_or_outside_the_image_are_ignored():
     pts = np.array([[0.0, 0.0, -1.0], [10.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
     out = splat(pts, K, (W, H), labels=np.array([1, 2, 3]))
     assert out.hit.sum() == 1 and out.label[out.hit][0] == 3
+
+
+def test_rendering_over_a_layer_equals_rendering_everything_at_once():
+    rng = np.random.default_rng(1)
+    a = np.column_stack([rng.uniform(-0.5, 0.5, (500, 2)), rng.uniform(1.0, 2.0, 500)])
+    b = np.column_stack([rng.uniform(-0.5, 0.5, (300, 2)), rng.uniform(1.0, 2.0, 300)])
+    ca, cb = rng.integers(0, 255, (500, 3)), rng.integers(0, 255, (300, 3))
+    T = np.eye(4)
+    T[:3, 3] = [0.05, -0.02, 0.1]  # points given in another frame, moved inside the z-buffer
+    for radius in (0, 1):
+        both = splat(np.concatenate([a, b]) + T[:3, 3], K, (W, H), np.concatenate([ca, cb]),
+                     np.r_[np.zeros(500), np.ones(300)], radius=radius)
+        layer = splat(a, K, (W, H), ca, np.zeros(500), radius=radius, T_cam_points=T)
+        top = splat(b, K, (W, H), cb, np.ones(300), radius=radius, T_cam_points=T, over=layer)
+        np.testing.assert_array_equal(top.rgb, both.rgb)
+        np.testing.assert_array_equal(top.label, both.label)
+        np.testing.assert_allclose(top.depth, both.depth, atol=1e-6)
+
+
+def test_sample_spacing_closes_sparse_surfaces_near_the_camera_only():
+    rng = np.random.default_rng(2)
+    near = np.column_stack([rng.uniform(-0.1, 0.1, (400, 2)), np.full(400, 0.5)])  # ~1 cm apart
+    far = near * [1, 1, 8]  # the same samples 4 m away
+    u, v = np.meshgrid(np.arange(W), np.arange(H))
+    half = 0.1 * K[0, 0] / 0.5 - 1  # the square the near surface covers, less a pixel of border
+    square = (np.abs(u - K[0, 2]) < half) & (np.abs(v - K[1, 2]) < half)
+    for pts, expect_closed in ((near, True), (far, False)):
+        plain = splat(pts, K, (W, H)).hit
+        spaced = splat(pts, K, (W, H), spacing=0.01).hit
+        assert spaced.sum() >= plain.sum()
+        if expect_closed:
+            assert plain[square].mean() < 0.6 and spaced[square].mean() > 0.97
+        else:  # far away the samples are denser than pixels: no disc grows
+            np.testing.assert_array_equal(spaced, plain)
