@@ -8,6 +8,7 @@ from r2rdreamer.projection.occlusion import (
     backside_proxy,
     black_fill,
     camvis,
+    camvis_self_holes,
     external_occlusion_ring,
     hidden_point_removal,
     self_occlusion_holes,
@@ -89,3 +90,18 @@ def test_black_fill():
     holes[:10] = True
     out = black_fill(control, holes)
     assert (out[:10] == 0).all() and (out[10:] == 200).all()
+
+
+def test_compiled_camvis_self_holes_equal_the_operators_composed():
+    rng = np.random.default_rng(3)
+    p, _ = _sphere(n=3000, seed=1)
+    R = Rotation.from_rotvec([0.0, 2.5, 0.4]).as_matrix()
+    centre = np.array([0.0, 0.0, 1.5])
+    b = backside_proxy(p, np.zeros(3), 0.01)
+    p_rot, b_rot = (p - centre) @ R.T + centre, (b - centre) @ R.T + centre  # the edit, after the proxy
+    p_rot += rng.normal(scale=0.002, size=p_rot.shape)
+    for radius, splat_radius in ((2, 0), (1, 1), (0, 0)):
+        composed = self_occlusion_holes(p_rot, camvis(p_rot, b_rot, K, (W, H), radius), K, (W, H), splat_radius)
+        fused = camvis_self_holes(p_rot, b_rot, K, (W, H), radius, 2.0, splat_radius)
+        assert composed.any()
+        np.testing.assert_array_equal(fused, composed)
