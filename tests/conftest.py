@@ -47,3 +47,22 @@ def copy_of(written, tmp_path):
 
     return _copy
 
+
+
+@pytest.fixture(scope="session")
+def sim_demo():
+    """One recorded build_bridge demo at 160x120 (front camera) and the arm's model."""
+    import numpy as np
+
+    from r2rdreamer.robot.model import robot_model
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.record import record_demo
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    task = make_task("build_bridge")
+    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], (160, 120))
+    rec = record_demo(env, task.sample_poses(np.random.default_rng(0)), "e", seed=0)
+    yield rec.episode, robot_model(rec.episode.robot.description)
+    rec.store.close()
+    env.close()

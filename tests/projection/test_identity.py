@@ -4,7 +4,7 @@ depth units and robot calibration errors all at once)."""
 
 from _helpers import psnr
 
-from r2rdreamer.projection.render import ROBOT, project_frame
+from r2rdreamer.projection.render import ROBOT, project_frame, render_environment
 from r2rdreamer.sim.scene_frame import scene_frame
 
 SIZE = (160, 120)
@@ -13,7 +13,8 @@ SIZE = (160, 120)
 def test_lift_and_project_back_reproduces_the_source_frame():
     f = scene_frame("pot_food", SIZE)
     env = f.lifted.environment
-    frame = project_frame(f.objects, f.robot_points, f.robot_colors, env.points, env.colors, f.K, f.T_world_cam, SIZE)
+    layer = render_environment(env.points, env.colors, f.K, f.T_world_cam, SIZE)
+    frame = project_frame(f.objects, f.robot, layer, f.K, f.T_world_cam, SIZE)
     keep = ~frame.holes & (frame.label != -1)
     value = psnr(frame.rgb[keep], f.rgb[keep])
     hole_fraction = frame.holes.mean()

@@ -30,3 +30,20 @@ def test_panda_urdf_is_one_description_for_mujoco_and_the_pipeline():
     tcp = data.xpos[model.body(PANDA_EE_LINK).id]
     assert 0.3 < tcp[0] < 0.5 and abs(tcp[1]) < 1e-6 and 0.3 < tcp[2] < 0.55
     assert np.isfinite(model.mesh_vert).all()
+
+
+def test_a_recorded_urdf_path_from_another_machine_falls_back_to_the_built_in_description(tmp_path):
+    import pytest
+
+    from r2rdreamer.errors import InputError
+    from r2rdreamer.robot.descriptions import resolve_urdf
+
+    assert resolve_urdf("panda", "/elsewhere/.cache/panda.urdf") == panda_urdf()
+    assert resolve_urdf("panda", str(panda_urdf())) == panda_urdf()
+    mine = tmp_path / "mine.urdf"
+    mine.write_text("<robot name='x'/>")
+    assert resolve_urdf("panda", "/elsewhere/panda.urdf", mine) == mine
+    with pytest.raises(InputError, match="robot 'ur5' has no URDF on this machine; pass its URDF with --urdf"):
+        resolve_urdf("ur5", "/elsewhere/ur5.urdf")
+    with pytest.raises(InputError, match="URDF not found"):
+        resolve_urdf("panda", None, tmp_path / "missing.urdf")

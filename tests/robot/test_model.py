@@ -76,7 +76,8 @@ def test_surface_samples_cover_the_arm_the_camera_sees(panda):
     renderer = CameraRenderer(env.world, "front", *size, robot_geom)
     _, _, robot_pixels = renderer.render()
     cam = env.world.cameras["front"]
-    points, colors, _ = panda.surface_points(env.joint_positions(), 0.0)
+    surface = panda.surface_points(env.joint_positions(), 0.0)
+    points, colors = surface.points, surface.colors
     out = splat(transform_points(invert(cam.T_world_cam), points), cam.K(*size), size, colors)
     truth = robot_pixels == 1
     iou = (out.hit & truth).sum() / (out.hit | truth).sum()

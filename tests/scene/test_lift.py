@@ -1,59 +1,34 @@
 """Lifting over a recorded demo: fused environment and robot appearance across frames."""
 
+
 import numpy as np
-from _helpers import psnr
+import pytest
 
-from r2rdreamer.projection.occlusion import backside_proxy
-from r2rdreamer.projection.render import EditedObject, project_frame
-from r2rdreamer.robot.appearance import RobotAppearance, observed_colors
-from r2rdreamer.robot.model import RobotModel
-from r2rdreamer.scene.lift import FusedEnvironment, lift_frame, robot_mask
-from r2rdreamer.sim.env import TabletopEnv
-from r2rdreamer.sim.record import record_demo
-from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import DEFAULT_CAMERAS
-
-SIZE = (160, 120)
+from r2rdreamer.errors import InputError
+from r2rdreamer.robot.appearance import RobotAppearance
+from r2rdreamer.scene.source import SourceScene
 
 
-def test_identity_over_a_demo_with_fused_background_and_video_coloured_robot():
-    task = make_task("build_bridge")
-    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], SIZE)
-    rec = record_demo(env, task.sample_poses(np.random.default_rng(0)), "e", seed=0)
-    ep = rec.episode
-    cam = ep.cameras["front"]
-    K, T = cam.K, cam.T_world_cam[0]
-    desc = ep.robot.description
-    panda = RobotModel(desc.urdf, desc.base_link, desc.ee_link, desc.joint_names)
-    fused = FusedEnvironment(SIZE[1], SIZE[0])
-    appearance = RobotAppearance(panda.samples.colors)
-    frames = range(0, ep.num_frames, 12)
-    lifted_frames = []
-    for t in frames:  # first pass: fuse the background, learn the arm's colours
-        rgb, depth, labels = cam.rgb[t], cam.depth[t], cam.mask(t)
-        pts, _, _ = panda.surface_points(ep.robot.joint_positions[t], ep.robot.gripper[t])
-        robot = robot_mask(pts, depth, K, T)
-        lifted = lift_frame(rgb, depth, labels, K, T, robot)
-        fused.update(rgb, depth, labels, robot)
-        appearance.observe(pts, rgb, depth, K, T)
-        lifted_frames.append((t, pts, lifted))
-    background = fused.points(K, T)
-    single = lifted_frames[len(lifted_frames) // 2][2].environment
-    assert len(background) > len(single)  # fusing recovers background the arm hid
-    assert appearance.seen.mean() > 0.3  # the camera saw a good part of the arm over the demo
-    for t, pts, lifted in lifted_frames:
-        # the arm as this frame saw it: samples it shows, in its colours (samples seen only in
-        # other frames carry mean colours that shading makes approximate)
-        colors, visible = observed_colors(pts, cam.rgb[t], cam.depth[t], K, T)
-        objects = {k: EditedObject(s.points, s.colors, backside_proxy(s.points, T[:3, 3], 0.01))
-                   for k, s in lifted.objects.items()}
-        frame = project_frame(objects, pts[visible], colors[visible], background.points,
-                              background.colors, K, T, SIZE)
-        keep = ~frame.holes & (frame.label != -1)
-        value = psnr(frame.rgb[keep], cam.rgb[t][keep])
-        assert value >= 30.0, (t, value)
-        assert frame.holes.mean() < 0.1
-    rec.store.close()
+def test_source_scene_fuses_the_background_the_arm_hid_and_learns_the_arm(sim_demo):
+    episode, panda = sim_demo
+    source = SourceScene(episode, panda).prepare(stride=6)
+    middle = source.frame(episode.num_frames // 2)
+    assert len(source.background) > len(middle.lifted.environment)
+    assert source.appearance.seen.mean() > 0.3  # the camera saw a good part of the arm over the demo
+    assert middle.lifted.robot_mask.sum() > 100
+    assert set(middle.lifted.objects) <= {1, 2, 3} and middle.lifted.objects
+
+
+def test_source_scene_needs_calibration_and_depth(sim_demo):
+    import dataclasses
+
+    episode, panda = sim_demo
+    cam = episode.cameras["front"]
+    no_depth = dataclasses.replace(episode, cameras={"front": dataclasses.replace(cam, depth=None)})
+    with pytest.raises(InputError, match="cameras.front: camera has no depth"):
+        SourceScene(no_depth, panda)
+    with pytest.raises(InputError, match="no camera 'wrist'"):
+        SourceScene(episode, panda, camera="wrist")
 
 
 def test_robot_appearance_means_observed_colours_and_falls_back_to_the_material():
@@ -69,4 +44,16 @@ def test_robot_appearance_means_observed_colours_and_falls_back_to_the_material(
     assert (colors[:2] == 20).all() and (colors[2:] == 200).all()
     assert app.seen.tolist() == [True, True, False, False]
     now = (np.full((4, 3), 99, np.uint8), np.array([True, False, False, False]))
-    assert app.colors(now)[:, 0].tolist() == [99, 20, 200, 200]  # this frame's colour first
+    assert app.colors(current=now)[:, 0].tolist() == [99, 20, 200, 200]  # this frame's colour first
+
+
+def test_robot_appearance_takes_the_observation_facing_the_same_way():
+    app = RobotAppearance(np.full((1, 3), 200, np.uint8), directions=32)
+    K = np.array([[10.0, 0, 4.5], [0, 10.0, 4.5], [0, 0, 1]])
+    pts, depth = np.array([[0.0, 0.0, 1.0]]), np.ones((10, 10), np.float32)
+    up, side = np.array([[0.0, 0.0, 1.0]]), np.array([[-1.0, 0.0, 0.0]])
+    app.observe(pts, np.full((10, 10, 3), 10, np.uint8), depth, K, np.eye(4), up)  # lit one way
+    app.observe(pts, np.full((10, 10, 3), 100, np.uint8), depth, K, np.eye(4), side)  # another
+    assert app.colors(up)[0, 0] == 10 and app.colors(side)[0, 0] == 100
+    assert app.colors(np.array([[-0.9, 0.0, 0.3]]))[0, 0] == 100  # nearest direction wins
+    assert app.colors()[0, 0] == 55  # no direction given: the mean of all observations

@@ -5,14 +5,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from r2rdreamer.geometry.camera import project, transform_points
+from r2rdreamer.geometry.camera import transform_points
 from r2rdreamer.geometry.se3 import invert
-from r2rdreamer.geometry.zbuffer import splat
-from r2rdreamer.projection.occlusion import black_fill, camvis, external_occlusion_ring, self_occlusion_holes
+from r2rdreamer.geometry.zbuffer import Splatted, splat
+from r2rdreamer.projection.occlusion import black_fill, camvis_self_holes, external_occlusion_ring
 
-ENVIRONMENT, ROBOT = 0, -2  # per-pixel source labels besides object ids (>= 1); -1 = nothing
+# per-pixel source labels besides object ids (>= 1); -1 = nothing. ROBOT_UNSEEN marks robot
+# samples no source frame saw: their pixels become holes when the config asks for it.
+ENVIRONMENT, ROBOT, ROBOT_UNSEEN = 0, -2, -3
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,8 @@ class ProjectionConfig:
             voxel-downsampled clouds or closer viewpoints (foreground discs then also grow
             over the background by that many pixels).
         hpr_gamma: HPR spherical-flip exponent (R = max|p| * 10**gamma).
+        unseen_robot: what robot samples no source frame saw look like: ``"material"`` (the
+            URDF material colour) or ``"holes"`` (left for the completion model).
     """
 
     delta: float = 0.01
@@ -35,6 +40,13 @@ class ProjectionConfig:
     ext_scale: float = 0.1
     splat_radius: int = 0
     hpr_gamma: float = 2.0
+    unseen_robot: str = "material"
+
+    def __post_init__(self) -> None:
+        if self.unseen_robot not in ("material", "holes"):
+            raise ValueError(f"unseen_robot must be 'material' or 'holes', got {self.unseen_robot!r}")
+        if self.delta < 0 or self.camvis_radius < 0 or self.ext_scale < 0 or self.splat_radius < 0:
+            raise ValueError("delta, camvis_radius, ext_scale and splat_radius must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -49,7 +61,8 @@ class EditedObject:
 @dataclass(frozen=True)
 class ControlFrame:
     """``rgb`` = C (black where ``holes``), ``unmasked`` = C~, ``holes`` = Q, per-pixel ``depth``
-    (m, 0 = nothing) and source ``label`` (object id, ENVIRONMENT, ROBOT, or -1)."""
+    (m, 0 = nothing, inf = background beyond the depth range) and source ``label`` (object id,
+    ENVIRONMENT, ROBOT, ROBOT_UNSEEN, or -1 = nothing)."""
 
     rgb: np.ndarray
     unmasked: np.ndarray
@@ -57,15 +70,34 @@ class ControlFrame:
     depth: np.ndarray
     label: np.ndarray
 
+    @property
+    def unknown(self) -> np.ndarray:
+        """``bool (H, W)``: the pixels a completion model must generate: the holes ``Q`` and
+        the pixels no point hit (both black in ``rgb``)."""
+        return self.holes | (self.label == -1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _projected_box(p: np.ndarray, fx: float, fy: float, cx: float, cy: float, near: float) -> np.ndarray:
+    """``(u_min, v_min, u_max, v_max)`` of the projections of points in front (min > max: none)."""
+    box = np.array([np.inf, np.inf, -np.inf, -np.inf])
+    for i in range(p.shape[0]):
+        z = p[i, 2]
+        if z > near:
+            u, v = p[i, 0] / z * fx + cx, p[i, 1] / z * fy + cy
+            box[0], box[1] = min(box[0], u), min(box[1], v)
+            box[2], box[3] = max(box[2], u), max(box[3], v)
+    return box
+
 
 def _object_window(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], config: ProjectionConfig):
     """The image window ``(u0, v0, u1, v1)`` an object's operators need (its projection plus
     room for the CamVis patch and the external ring) and the intrinsics of that crop."""
-    front = p_cam[:, 2] > 1e-3
-    if not front.any():
+    box = _projected_box(np.ascontiguousarray(p_cam), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
+                         float(K[1, 2]), 1e-3)
+    if box[0] > box[2]:  # nothing in front of the camera
         return None
-    uv = project(K, p_cam[front])
-    lo, hi = np.floor(uv.min(axis=0)), np.ceil(uv.max(axis=0))
+    lo, hi = np.floor(box[:2]), np.ceil(box[2:])
     extent = float(np.sqrt(max(1.0, (hi - lo).prod())))
     margin = int(np.ceil(config.ext_scale * extent)) + config.camvis_radius + config.splat_radius + 4
     w, h = size
@@ -79,31 +111,59 @@ def _object_window(p_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], conf
     return (u0, v0, u1, v1), K_crop
 
 
-def project_frame(objects: dict[int, EditedObject], robot_points: np.ndarray, robot_colors: np.ndarray,
-                  env_points: np.ndarray, env_colors: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
-                  size: tuple[int, int], config: ProjectionConfig = ProjectionConfig()) -> ControlFrame:
-    """Render objects + robot + environment into the target camera and mask what is unreliable."""
+@dataclass(frozen=True)
+class RobotPoints:
+    """The edited arm's surface samples in the world frame: ``points (N, 3)``, ``colors (N, 3)``
+    uint8, ``seen (N,)`` bool (a source frame observed the sample; see ``RobotAppearance``) and
+    the samples' mean ``spacing`` (m; each covers the disc it spans in the image, 0 = one pixel)."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    seen: np.ndarray | None = None
+    spacing: float = 0.0
+
+    def labels(self, config: ProjectionConfig) -> np.ndarray:
+        labels = np.full(len(self.points), ROBOT, np.int32)
+        if config.unseen_robot == "holes" and self.seen is not None:
+            labels[~self.seen] = ROBOT_UNSEEN
+        return labels
+
+
+def render_environment(points: np.ndarray, colors: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                       size: tuple[int, int], config: ProjectionConfig = ProjectionConfig()) -> Splatted:
+    """The environment layer: world-frame ``points (N, 3)`` and ``colors (N, 3)`` rendered into the
+    target camera. Render it once per camera pose for a static environment and pass it to every
+    ``project_frame`` call; the result is the same as rendering it with each frame."""
+    labels = np.full(len(points), ENVIRONMENT, np.int32)
+    return splat(points, K, size, colors, labels, radius=config.splat_radius, T_cam_points=invert(T_world_cam))
+
+
+def project_frame(objects: dict[int, EditedObject], robot: RobotPoints, environment: Splatted, K: np.ndarray,
+                  T_world_cam: np.ndarray, size: tuple[int, int],
+                  config: ProjectionConfig = ProjectionConfig()) -> ControlFrame:
+    """Render edited objects and the robot over the ``environment`` layer (``render_environment``)
+    in the target camera ``K``, ``T_world_cam``, and mask what is unreliable (eqs. 4-7)."""
     T_cam_world = invert(T_world_cam)
-    parts = [(env_points, env_colors, ENVIRONMENT), (robot_points, robot_colors, ROBOT)]
-    parts += [(o.points, o.colors, k) for k, o in objects.items()]
-    points = np.concatenate([transform_points(T_cam_world, p) for p, _, _ in parts])
-    colors = np.concatenate([c for _, c, _ in parts])
-    labels = np.concatenate([np.full(len(p), k, np.int32) for p, _, k in parts])
-    scene = splat(points, K, size, colors, labels, radius=config.splat_radius)
-    holes = np.zeros(scene.hit.shape, bool)
+    scene = splat(robot.points, K, size, robot.colors, robot.labels(config), radius=config.splat_radius,
+                  T_cam_points=T_cam_world, over=environment, spacing=robot.spacing)
+    if objects:
+        parts = [(o.points, o.colors, np.full(len(o.points), k, np.int32)) for k, o in objects.items()]
+        scene = splat(np.concatenate([p for p, _, _ in parts]), K, size, np.concatenate([c for _, c, _ in parts]),
+                      np.concatenate([lab for _, _, lab in parts]), radius=config.splat_radius,
+                      T_cam_points=T_cam_world, over=scene)
+    holes = scene.label == ROBOT_UNSEEN
     for k, obj in objects.items():
         if not len(obj.points):
             continue
         p_cam = transform_points(T_cam_world, obj.points)
-        b_cam = transform_points(T_cam_world, obj.proxy)
         window = _object_window(p_cam, K, size, config)
         if window is None:
             continue
         (u0, v0, u1, v1), K_crop = window
         crop = (u1 - u0, v1 - v0)
         shown = scene.label[v0:v1, u0:u1] == k
-        trusted = camvis(p_cam, b_cam, K_crop, crop, config.camvis_radius, config.hpr_gamma)
-        local = self_occlusion_holes(p_cam, trusted, K_crop, crop, config.splat_radius) & shown
+        local = camvis_self_holes(p_cam, transform_points(T_cam_world, obj.proxy), K_crop, crop,
+                                  config.camvis_radius, config.hpr_gamma, config.splat_radius) & shown
         local |= external_occlusion_ring(shown, config.ext_scale)
         holes[v0:v1, u0:u1] |= local
     return ControlFrame(black_fill(scene.rgb, holes), scene.rgb, holes, scene.depth, scene.label)

@@ -1,6 +1,13 @@
 """Robot appearance from the source video: each surface sample takes the colour it had where a
 source frame saw it (a z-test against the measured depth), so the rebuilt arm looks like the
-real one; samples never seen keep their mesh material colour (or are dropped)."""
+real one; samples never seen keep their mesh material colour (or become holes, see
+``ProjectionConfig.unseen_robot``).
+
+Shading on a link depends on which way its surface faces, and an edited arm turns its links
+to orientations the source frame did not show. So observations are kept per sample *and* per
+direction of its world-frame normal (a fixed set of directions on the sphere); an edited
+sample takes the observation whose normal direction is closest to its current one.
+"""
 
 from __future__ import annotations
 
@@ -30,32 +37,67 @@ def observed_colors(points_world: np.ndarray, rgb: np.ndarray, depth: np.ndarray
     return colors, visible
 
 
-class RobotAppearance:
-    """Running mean colour per surface sample over the frames that saw it."""
+def sphere_directions(n: int) -> np.ndarray:
+    """``(n, 3)`` unit vectors spread evenly over the sphere (Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (1.0 + 5**0.5) * i
+    r = np.sqrt(1.0 - z**2)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
-    def __init__(self, material_colors: np.ndarray) -> None:
+
+class RobotAppearance:
+    """Mean colour per surface sample and per normal direction, over the frames that saw it.
+
+    Args:
+        material_colors: ``uint8 (N, 3)`` fallback colours (the URDF materials).
+        directions: number of normal-direction bins (1 = one mean colour per sample).
+    """
+
+    def __init__(self, material_colors: np.ndarray, directions: int = 32) -> None:
         self.material = np.asarray(material_colors, np.uint8)
-        self._sum = np.zeros(self.material.shape, np.float64)
-        self._count = np.zeros(len(self.material), np.int64)
+        self.directions = sphere_directions(directions)
+        n = len(self.material)
+        self._sum = np.zeros((n, directions, 3), np.float32)
+        self._count = np.zeros((n, directions), np.int32)
+
+    def _bins(self, normals_world: np.ndarray | None) -> np.ndarray:
+        if normals_world is None or len(self.directions) == 1:
+            return np.zeros(len(self.material), np.int64)
+        return np.argmax(np.asarray(normals_world) @ self.directions.T, axis=1)
 
     def observe(self, points_world: np.ndarray, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray,
-                T_world_cam: np.ndarray) -> None:
+                T_world_cam: np.ndarray, normals_world: np.ndarray | None = None) -> None:
+        """Add one source frame: samples posed at ``points_world (N, 3)`` with unit normals
+        ``normals_world (N, 3)`` (None: a single bin), its ``rgb``, metric ``depth`` and camera."""
         colors, visible = observed_colors(points_world, rgb, depth, K, T_world_cam)
-        self._sum[visible] += colors[visible]
-        self._count[visible] += 1
+        rows = np.flatnonzero(visible)
+        bins = self._bins(normals_world)[rows]
+        np.add.at(self._sum, (rows, bins), colors[rows].astype(np.float32))
+        np.add.at(self._count, (rows, bins), 1)
 
     @property
     def seen(self) -> np.ndarray:
         """``bool (N,)``: samples some frame saw."""
-        return self._count > 0
+        return self._count.sum(axis=1) > 0
 
-    def colors(self, current: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-        """``uint8 (N, 3)`` sample colours: those ``current`` (``observed_colors`` of the source
-        frame being edited) saw, else the mean over observed frames, else the material colour.
-        Shading changes as links turn, so a sample's own frame is its best colour."""
+    def colors(self, normals_world: np.ndarray | None = None,
+               current: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``uint8 (N, 3)`` sample colours for an arm whose samples now face ``normals_world
+        (N, 3)``: the colour ``current`` (``observed_colors`` of the source frame being edited,
+        when the arm is not moved) saw, else the observation with the nearest normal direction
+        (all observations when ``normals_world`` is None), else the material colour."""
         out = self.material.copy()
         seen = self.seen
-        out[seen] = np.rint(self._sum[seen] / self._count[seen, None]).astype(np.uint8)
+        if normals_world is None:
+            total = self._sum[seen].sum(axis=1) / self._count[seen].sum(axis=1)[:, None]
+        else:
+            closeness = np.asarray(normals_world)[seen] @ self.directions.T
+            closeness[self._count[seen] == 0] = -np.inf
+            best = np.argmax(closeness, axis=1)
+            rows = np.flatnonzero(seen)
+            total = self._sum[rows, best] / self._count[rows, best][:, None]
+        out[seen] = np.clip(np.rint(total), 0, 255).astype(np.uint8)
         if current is not None:
             colors, visible = current
             out[visible] = colors[visible]

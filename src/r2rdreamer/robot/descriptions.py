@@ -139,3 +139,23 @@ def link_names(urdf: Path) -> list[str]:
     return [link.get("name") for link in ET.parse(urdf).getroot().findall("link")]
 
 
+
+
+BUILTIN_URDFS = {"panda": panda_urdf}  # robot name -> builder of the URDF this package ships
+
+
+def resolve_urdf(name: str | None, urdf: str | None, override: str | Path | None = None) -> Path:
+    """The URDF to model a dataset's robot with: ``override`` (a user's ``--urdf``) when given,
+    else the recorded path when it exists on this machine, else the built-in description of
+    that robot name (a dataset recorded elsewhere stores the other machine's cache path)."""
+    if override is not None:
+        path = Path(override)
+        if not path.is_file():
+            raise InputError("URDF not found", str(path))
+        return path
+    if urdf and Path(urdf).is_file():
+        return Path(urdf)
+    if name in BUILTIN_URDFS:
+        return BUILTIN_URDFS[name]()
+    where = f"robot.urdf = {urdf}" if urdf else "robot.urdf"
+    raise InputError(f"robot {name!r} has no URDF on this machine; pass its URDF with --urdf", where)

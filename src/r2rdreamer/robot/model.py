@@ -9,11 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from r2rdreamer.errors import InputError
 
+if TYPE_CHECKING:
+    from r2rdreamer.episode import RobotDescription
 
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 
@@ -35,8 +38,19 @@ class SurfaceSamples:
     """Points sampled once on the visual meshes, each in its link's frame."""
 
     points: np.ndarray  # (N, 3) link frame
+    normals: np.ndarray  # (N, 3) unit outward face normals, link frame
     colors: np.ndarray  # (N, 3) uint8, the mesh material colour
     link: np.ndarray  # (N,) index into RobotModel.sampled_links
+
+
+@dataclass(frozen=True)
+class PosedSurface:
+    """The surface samples posed by FK, in the robot base frame (= world frame)."""
+
+    points: np.ndarray  # (N, 3)
+    normals: np.ndarray  # (N, 3) unit
+    colors: np.ndarray  # (N, 3) uint8 material colours
+    link: np.ndarray  # (N,)
 
 
 class RobotModel:
@@ -72,7 +86,8 @@ class RobotModel:
         self.q_low = self.model.lowerPositionLimit[self.q_index]
         self.q_high = self.model.upperPositionLimit[self.q_index]
         self.gripper = self._gripper_joints(gripper_joints)
-        self.samples, self.sampled_links = _sample_surfaces(self.urdf, num_samples, seed)
+        self.samples, self.sampled_links, area = _sample_surfaces(self.urdf, num_samples, seed)
+        self.sample_spacing = float(np.sqrt(area / len(self.samples.points)))  # m, mean gap between samples
         self.link_frames = [self._frame(name) for name in self.sampled_links]
 
     # ---------------------------------------------------------------- setup
@@ -174,18 +189,19 @@ class RobotModel:
         return q, pe, re
 
     # ------------------------------------------------------------ appearance
-    def surface_points(self, q: np.ndarray, gripper: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Surface samples posed in the base frame: points ``(N, 3)``, colours ``(N, 3)`` uint8
-        and link index ``(N,)``."""
+    def surface_points(self, q: np.ndarray, gripper: float = 0.0) -> PosedSurface:
+        """The surface samples posed for joint positions ``q (J,)`` and gripper command."""
         T = self.link_poses(q, gripper)
         s = self.samples
         R, t = T[s.link, :3, :3], T[s.link, :3, 3]
         points = np.einsum("nij,nj->ni", R, s.points) + t
-        return points, s.colors, s.link
+        normals = np.einsum("nij,nj->ni", R, s.normals)
+        return PosedSurface(points, normals, s.colors, s.link)
 
 
-def _sample_surfaces(urdf: Path, num_samples: int, seed: int) -> tuple[SurfaceSamples, list[str]]:
-    """Area-weighted samples on every link's visual meshes (link frame, material colours)."""
+def _sample_surfaces(urdf: Path, num_samples: int, seed: int) -> tuple[SurfaceSamples, list[str], float]:
+    """Area-weighted samples on every link's visual meshes (link frame, material colours), the
+    link names, and the meshes' total area (m^2)."""
     import trimesh
     import yourdfpy
 
@@ -213,11 +229,22 @@ def _sample_surfaces(urdf: Path, num_samples: int, seed: int) -> tuple[SurfaceSa
     areas = np.array([m.area for m in meshes])
     counts = np.maximum(1, np.round(num_samples * areas / areas.sum()).astype(int))
     rng_seed = np.random.default_rng(seed)
-    pts, cols, idx = [], [], []
+    pts, nrm, cols, idx = [], [], [], []
     for mesh, link, color, n in zip(meshes, links, colors, counts):
-        p, _ = trimesh.sample.sample_surface(mesh, int(n), seed=int(rng_seed.integers(2**31)))
+        p, face = trimesh.sample.sample_surface(mesh, int(n), seed=int(rng_seed.integers(2**31)))
         pts.append(p)
+        nrm.append(mesh.face_normals[face])
         cols.append(np.tile(color, (len(p), 1)))
         idx.append(np.full(len(p), names.index(link)))
-    samples = SurfaceSamples(np.concatenate(pts), np.concatenate(cols).astype(np.uint8), np.concatenate(idx))
-    return samples, names
+    samples = SurfaceSamples(np.concatenate(pts), np.concatenate(nrm), np.concatenate(cols).astype(np.uint8), np.concatenate(idx))
+    return samples, names, float(areas.sum())
+
+
+def robot_model(description: "RobotDescription", urdf: str | Path | None = None, **kwargs) -> RobotModel:
+    """The model of an episode's arm from its ``RobotDescription`` (see ``resolve_urdf``)."""
+    from r2rdreamer.robot.descriptions import resolve_urdf
+
+    if not description.base_link or not description.ee_link or not description.joint_names:
+        raise InputError("robot description needs base_link, ee_link and joint_names", "robot")
+    path = resolve_urdf(description.name, description.urdf, urdf)
+    return RobotModel(path, description.base_link, description.ee_link, description.joint_names, **kwargs)

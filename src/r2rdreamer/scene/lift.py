@@ -13,7 +13,7 @@ from r2rdreamer.geometry.camera import depth_to_points, transform_points
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.geometry.zbuffer import splat
 
-ROBOT_DEPTH_TOL_M = 0.01  # a pixel is the robot's when its depth is within this of the model's
+ROBOT_DEPTH_TOL_M = 0.03  # a pixel is the robot's when its depth is within this of the model's
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ class LiftedFrame:
     objects: dict[int, PointSet]  # label id -> points of that object
     environment: PointSet
     robot_mask: np.ndarray  # (H, W) bool
+    robot: PointSet  # the robot-mask pixels with valid depth, as the camera saw them
 
 
 def robot_mask(robot_points_world: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
@@ -64,7 +65,7 @@ def lift_frame(rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray | None, K:
         return PointSet(points, flat_rgb[pixels], pixels)
 
     objects = {int(k): lift((labels == k) & ~robot) for k in np.unique(labels) if k != 0}
-    return LiftedFrame(objects, lift((labels == 0) & ~robot), robot)
+    return LiftedFrame(objects, lift((labels == 0) & ~robot), robot, lift(robot))
 
 
 class FusedEnvironment:
@@ -75,11 +76,17 @@ class FusedEnvironment:
     A pixel takes a frame's observation when it shows the environment (not an object, not
     within ``margin`` pixels of the robot mask, which may miss the arm's silhouette) and is not
     nearer than what the pixel already holds by more than ``tol`` metres: the background is
-    the farthest static surface, so anything passing in front of it is ignored."""
+    the farthest static surface, so anything passing in front of it is ignored.
+
+    Background pixels with no depth in any frame (beyond the sensor's range, e.g. a far wall)
+    cannot be lifted; their latest colour is kept as ``far_rgb`` where ``far`` is set, for
+    a target camera that is the source camera."""
 
     def __init__(self, height: int, width: int, margin: int = 2, tol: float = 0.01) -> None:
         self.depth = np.zeros((height, width), np.float32)
         self.rgb = np.zeros((height, width, 3), np.uint8)
+        self.far_rgb = np.zeros((height, width, 3), np.uint8)
+        self._far_seen = np.zeros((height, width), bool)
         self.margin, self.tol = margin, tol
 
     def update(self, rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray, robot: np.ndarray) -> None:
@@ -88,10 +95,19 @@ class FusedEnvironment:
 
         kernel = np.ones((2 * self.margin + 1, 2 * self.margin + 1), np.uint8)
         near_robot = cv2.dilate(robot.astype(np.uint8), kernel) > 0
-        seen = (labels == 0) & ~near_robot & (depth > 0)
+        background = (labels == 0) & ~near_robot
+        seen = background & (depth > 0)
         seen &= (self.depth == 0) | (depth >= self.depth - self.tol)
         self.depth[seen] = depth[seen]
         self.rgb[seen] = rgb[seen]
+        far = background & (depth <= 0)
+        self.far_rgb[far] = rgb[far]
+        self._far_seen |= far
+
+    @property
+    def far(self) -> np.ndarray:
+        """``bool (H, W)``: background pixels seen only without depth."""
+        return self._far_seen & (self.depth == 0)
 
     def points(self, K: np.ndarray, T_world_cam: np.ndarray) -> PointSet:
         """The fused background lifted to world-frame points."""
