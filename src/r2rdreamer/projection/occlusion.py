@@ -137,6 +137,20 @@ def camvis_self_holes(p_cam: np.ndarray, b_cam: np.ndarray, K: np.ndarray, size:
 
 
 @numba.njit(cache=True, nogil=True)
+def _row_min(a: np.ndarray, r: int) -> np.ndarray:
+    """Minimum over each row's window of ``2r + 1`` pixels (clipped at the borders)."""
+    h, w = a.shape
+    out = np.empty_like(a)
+    for v in range(h):
+        for u in range(w):
+            m = a[v, u]
+            for uu in range(max(0, u - r), min(w, u + r + 1)):
+                m = min(m, a[v, uu])
+            out[v, u] = m
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def _camvis_self_holes(p, b, visible, fx, fy, cx, cy, w, h, r, offsets, near):
     zb = np.full((h, w), np.inf, np.float32)  # nearest proxy per pixel
     for i in range(b.shape[0]):
@@ -146,20 +160,7 @@ def _camvis_self_holes(p, b, visible, fx, fy, cx, cy, w, h, r, offsets, near):
         u, v = int(np.rint(b[i, 0] / z * fx + cx)), int(np.rint(b[i, 1] / z * fy + cy))
         if 0 <= u < w and 0 <= v < h and z <= zb[v, u]:
             zb[v, u] = z
-    rows = np.full((h, w), np.inf, np.float32)  # separable (2r+1)^2 minimum: along u, then v
-    for v in range(h):
-        for u in range(w):
-            m = np.float32(np.inf)
-            for uu in range(max(0, u - r), min(w, u + r + 1)):
-                m = min(m, zb[v, uu])
-            rows[v, u] = m
-    zmin = np.full((h, w), np.inf, np.float32)
-    for v in range(h):
-        for u in range(w):
-            m = np.float32(np.inf)
-            for vv in range(max(0, v - r), min(h, v + r + 1)):
-                m = min(m, rows[vv, u])
-            zmin[v, u] = m
+    zmin = _row_min(np.ascontiguousarray(_row_min(zb, r).T), r).T  # separable (2r+1)^2 minimum
     footprint = np.zeros((h, w), np.bool_)
     supported = np.zeros((h, w), np.bool_)
     for i in range(p.shape[0]):
