@@ -43,8 +43,6 @@ def test_robot_appearance_means_observed_colours_and_falls_back_to_the_material(
     colors = app.colors()
     assert (colors[:2] == 20).all() and (colors[2:] == 200).all()
     assert app.seen.tolist() == [True, True, False, False]
-    now = (np.full((4, 3), 99, np.uint8), np.array([True, False, False, False]))
-    assert app.colors(current=now)[:, 0].tolist() == [99, 20, 200, 200]  # this frame's colour first
 
 
 def test_robot_appearance_takes_the_observation_facing_the_same_way():

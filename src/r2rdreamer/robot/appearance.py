@@ -81,12 +81,10 @@ class RobotAppearance:
         """``bool (N,)``: samples some frame saw."""
         return self._count.sum(axis=1) > 0
 
-    def colors(self, normals_world: np.ndarray | None = None,
-               current: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    def colors(self, normals_world: np.ndarray | None = None) -> np.ndarray:
         """``uint8 (N, 3)`` sample colours for an arm whose samples now face ``normals_world
-        (N, 3)``: the colour ``current`` (``observed_colors`` of the source frame being edited,
-        when the arm is not moved) saw, else the observation with the nearest normal direction
-        (all observations when ``normals_world`` is None), else the material colour."""
+        (N, 3)``: the mean observation with the nearest normal direction (of all observations
+        when ``normals_world`` is None), else the material colour."""
         out = self.material.copy()
         seen = self.seen
         if normals_world is None:
@@ -98,7 +96,4 @@ class RobotAppearance:
             rows = np.flatnonzero(seen)
             total = self._sum[rows, best] / self._count[rows, best][:, None]
         out[seen] = np.clip(np.rint(total), 0, 255).astype(np.uint8)
-        if current is not None:
-            colors, visible = current
-            out[visible] = colors[visible]
         return out

@@ -14,7 +14,7 @@ import numpy as np
 
 from r2rdreamer.episode import Episode
 from r2rdreamer.errors import InputError
-from r2rdreamer.robot.appearance import RobotAppearance, observed_colors
+from r2rdreamer.robot.appearance import RobotAppearance
 from r2rdreamer.robot.model import PosedSurface, RobotModel
 from r2rdreamer.scene.lift import FusedEnvironment, LiftedFrame, PointSet, lift_frame, robot_mask
 
@@ -28,7 +28,6 @@ class SourceFrame:
             ``uint16 (H, W)`` object ids, 0 = none).
         lifted: objects, environment and robot mask of this frame (world frame).
         robot: the arm's surface samples posed at this frame's joints (world frame).
-        robot_observed: ``observed_colors`` of those samples in this frame.
         joint_positions, gripper: the source arm's state.
     """
 
@@ -38,7 +37,6 @@ class SourceFrame:
     labels: np.ndarray
     lifted: LiftedFrame
     robot: PosedSurface
-    robot_observed: tuple[np.ndarray, np.ndarray]
     joint_positions: np.ndarray
     gripper: float
 
@@ -126,8 +124,7 @@ class SourceScene:
         T = self.T_world_cam(t)
         robot = robot_mask(surface.points, depth, self.K, T)
         lifted = lift_frame(rgb, depth, labels, self.K, T, robot)
-        observed = observed_colors(surface.points, rgb, depth, self.K, T)
-        return SourceFrame(t, rgb, depth, labels, lifted, surface, observed, q, gripper)
+        return SourceFrame(t, rgb, depth, labels, lifted, surface, q, gripper)
 
     def frames(self) -> Iterator[SourceFrame]:
         for t in range(self.num_frames):
