@@ -3,8 +3,9 @@ motion segments (free-space transfer between skills), the structure co-editing w
 
 Automatic parsing: every change of the gripper command is an event (closing = grasp, opening =
 release). The grasped object is the one whose lifted points lie nearest the end-effector at
-the grasp; the placement target is the object nearest the released object's points at the
-release (none = the table). A skill spans the frames around its event while the end-effector
+the grasp or at the start of its approach (of several near ones, the one whose points then
+follow the end-effector); the placement targets are the objects within ``place_radius`` of the
+released object's points at the release (none = the table), ignoring objects riding on it. A skill spans the frames around its event while the end-effector
 stays within ``approach_radius`` of where the event happened (approach, grasp, lift; or lower,
 release, retreat); motion segments fill the gaps. A manual parse (frame ranges and objects)
 can replace the automatic one. Frames are source frame indices, end exclusive; positions are
@@ -14,7 +15,7 @@ world-frame metres.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -177,15 +178,9 @@ def _clip(skills: list[Segment]) -> list[Segment]:
         a, b = out[i - 1], out[i]
         if b.start < a.end:
             cut = (a.event + b.event + 1) // 2
-            out[i - 1] = _replace(a, end=max(a.event + 1, cut))
-            out[i] = _replace(b, start=min(b.event, max(cut, out[i - 1].end)))
+            out[i - 1] = replace(a, end=max(a.event + 1, cut))
+            out[i] = replace(b, start=min(b.event, max(cut, out[i - 1].end)))
     return out
-
-
-def _replace(s: Segment, **kw: Any) -> Segment:
-    from dataclasses import replace
-
-    return replace(s, **kw)
 
 
 def _with_motions(skills: list[Segment], n: int) -> list[Segment]:
