@@ -5,7 +5,8 @@ Automatic parsing: every change of the gripper command is an event (closing = gr
 release). The grasped object is the one whose lifted points lie nearest the end-effector at
 the grasp or at the start of its approach (of several near ones, the one whose points then
 follow the end-effector); the placement targets are the objects within ``place_radius`` of the
-released object's points at the release (none = the table), ignoring objects riding on it. A skill spans the frames around its event while the end-effector
+released object's points once it has come to rest, at the skill's last frame (none = the
+table), ignoring objects riding on it. A skill spans the frames around its event while the end-effector
 stays within ``approach_radius`` of where the event happened (approach, grasp, lift; or lower,
 release, retreat); motion segments fill the gaps. A manual parse (frame ranges and objects)
 can replace the automatic one. Frames are source frame indices, end exclusive; positions are
@@ -137,7 +138,7 @@ def parse_segments(T_world_ee: np.ndarray, gripper: np.ndarray, object_points: C
         T_world_ee: ``(T, 4, 4)`` end-effector poses.
         gripper: ``(T,)`` commands in [0, 1].
         object_points: frame -> {object id: world-frame points ``(N, 3)`` lifted at that frame}
-            (called at event frames only).
+            (called at event frames and skill boundaries only).
     """
     ee = np.asarray(T_world_ee, dtype=np.float64)[:, :3, 3]
     n = len(ee)
@@ -161,9 +162,12 @@ def parse_segments(T_world_ee: np.ndarray, gripper: np.ndarray, object_points: C
         else:
             targets: tuple[int, ...] = ()
             riders = _riders(held, supports)
-            if held is not None and len(at_event.get(held, ())):
-                sample = at_event[held][:: max(1, len(at_event[held]) // 200)]
-                others = {k: p for k, p in at_event.items() if k != held and k not in riders}
+            # the released object has come to rest by the skill's last frame (the gripper is away)
+            rest = object_points(end - 1)
+            rest = rest if len(rest.get(held, ())) else at_event
+            if held is not None and len(rest.get(held, ())):
+                sample = rest[held][:: max(1, len(rest[held]) // 200)]
+                others = {k: p for k, p in rest.items() if k != held and k not in riders}
                 targets = tuple(sorted(k for k, v in _distances(others, sample).items() if v <= config.place_radius))
                 supports[held] = targets
             skills.append(Segment(PLACE, start, end, t, held, targets, held, riders))
@@ -196,6 +200,28 @@ def _with_motions(skills: list[Segment], n: int) -> list[Segment]:
     if t < n:
         out.append(Segment(MOTION, t, n, held=held))
     return out
+
+
+def held_per_frame(segments: tuple[Segment, ...], num_frames: int) -> tuple[list[int | None], list[tuple[int, ...]]]:
+    """Per source frame: the object in the gripper (from the grasp to the release) and the
+    objects riding on it."""
+    held: list[int | None] = [None] * num_frames
+    riders: list[tuple[int, ...]] = [()] * num_frames
+    current: tuple[int, ...] = ()
+    for s in segments:
+        if s.kind == GRASP:
+            current = s.riders
+            span = range(s.event, s.end) if s.object is not None else range(0)
+            obj = s.object
+        elif s.kind == PLACE:
+            current = s.riders
+            span, obj = range(s.start, s.event), s.held
+        else:
+            span, obj = range(s.start, s.end), s.held
+        if obj is not None:
+            for t in span:
+                held[t], riders[t] = obj, current
+    return held, riders
 
 
 def manual_segments(spec: list[Mapping[str, Any]], num_frames: int, object_ids: Mapping[str, int]) -> list[Segment]:

@@ -72,6 +72,8 @@ class RobotModel:
         import pinocchio as pin
 
         self.urdf = Path(urdf)
+        self.settings = {"base_link": base_link, "ee_link": ee_link, "joint_names": tuple(joint_names),
+                         "gripper_joints": gripper_joints, "num_samples": num_samples, "seed": seed}
         if not self.urdf.is_file():
             raise InputError("robot URDF not found", str(self.urdf))
         try:
@@ -89,6 +91,10 @@ class RobotModel:
         self.samples, self.sampled_links, area = _sample_surfaces(self.urdf, num_samples, seed)
         self.sample_spacing = float(np.sqrt(area / len(self.samples.points)))  # m, mean gap between samples
         self.link_frames = [self._frame(name) for name in self.sampled_links]
+
+    def __reduce__(self):
+        """Pickled as its URDF path and settings (rebuilt identically in another process)."""
+        return (_rebuild, (str(self.urdf), self.settings))
 
     # ---------------------------------------------------------------- setup
     def _frame(self, name: str) -> int:
@@ -197,6 +203,10 @@ class RobotModel:
         points = np.einsum("nij,nj->ni", R, s.points) + t
         normals = np.einsum("nij,nj->ni", R, s.normals)
         return PosedSurface(points, normals, s.colors, s.link)
+
+
+def _rebuild(urdf: str, settings: dict) -> RobotModel:
+    return RobotModel(urdf, **settings)
 
 
 def _sample_surfaces(urdf: Path, num_samples: int, seed: int) -> tuple[SurfaceSamples, list[str], float]:

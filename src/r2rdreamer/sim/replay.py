@@ -75,11 +75,9 @@ class Judge:
         if q_start.shape != HOME_Q.shape:
             raise InputError(f"q_start has {q_start.size} joints, the Panda has {HOME_Q.size}",
                              f"episode {episode.episode_id}: provenance")
-        env.reset(poses, q_start)
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
-        q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
-        ok, reason = env.success()
+        q, ee, grip, ok, reason, ik_failures = self._run(env, poses, q_start, commands, grippers, store)
         result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures)
         truth = None
         if store is not None:
@@ -87,6 +85,23 @@ class Judge:
                                        store.frames(n, "masks")) for n, c in episode.cameras.items()}
             truth = replace(episode, cameras=cameras, robot=RobotStream(episode.robot.description, q, ee, grip))
         return result, truth, store
+
+
+    def _run(self, env: TabletopEnv, poses: dict[str, np.ndarray], q_start: np.ndarray, commands: np.ndarray,
+             grippers: np.ndarray, store: FrameStore | None):
+        env.reset(poses, q_start)
+        q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
+        ok, reason = env.success()
+        return q, ee, grip, ok, reason, ik_failures
+
+    def replay_commands(self, task_name: str, poses: dict[str, np.ndarray], q_start: np.ndarray,
+                        commands: np.ndarray, grippers: np.ndarray, episode_id: str = "") -> ReplayResult:
+        """Run absolute EE-pose commands ``(T, 4, 4)`` / gripper ``(T,)`` from initial object poses
+        ``{name: T_world_obj}`` and joints ``q_start``, without rendering."""
+        env = self.env(task_name, None)
+        q0 = np.asarray(q_start, dtype=np.float64)
+        *_, ok, reason, ik_failures = self._run(env, poses, q0, commands, grippers, None)
+        return ReplayResult(episode_id, task_name, ok, reason, ik_failures)
 
 
 def report(results: list[ReplayResult]) -> dict[str, Any]:

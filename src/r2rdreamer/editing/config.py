@@ -1,0 +1,146 @@
+"""The co-editing config (section ``editing`` of a run config), typed and validated.
+
+Ranges are closed intervals ``(low, high)``; translations in metres, angles in radians. Object
+transform ranges are relative to each object's source pose: a sampled transform moves the
+object by ``(x, y, z)`` in the world frame and turns it by ``(roll, pitch, yaw)`` about its
+own centre (planar + yaw by default).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from r2rdreamer.configs import from_mapping
+from r2rdreamer.editing.segments import ParseConfig
+from r2rdreamer.errors import InputError
+
+Interval = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class TransformRange:
+    """Bounds of one sampled rigid transform (world-frame offsets, angles about the pivot)."""
+
+    x: Interval = (-0.1, 0.1)
+    y: Interval = (-0.1, 0.1)
+    z: Interval = (0.0, 0.0)
+    roll: Interval = (0.0, 0.0)
+    pitch: Interval = (0.0, 0.0)
+    yaw: Interval = (-0.4, 0.4)
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "z", "roll", "pitch", "yaw"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: low {lo} is above high {hi}")
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([self.x[0], self.y[0], self.z[0], self.roll[0], self.pitch[0], self.yaw[0]])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([self.x[1], self.y[1], self.z[1], self.roll[1], self.pitch[1], self.yaw[1]])
+
+    @staticmethod
+    def zero() -> "TransformRange":
+        return TransformRange((0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0))
+
+    def intersect(self, other: "TransformRange") -> "TransformRange":
+        lo, hi = np.maximum(self.low, other.low), np.minimum(self.high, other.high)
+        hi = np.maximum(lo, hi)
+        return TransformRange(*[(float(a), float(b)) for a, b in zip(lo, hi)])
+
+
+@dataclass(frozen=True)
+class SamplingConfig:
+    """Attributes:
+        objects: object name (or ``default``) -> its transform range.
+        table_place: range of a placement on the table that no later skill ties to another
+            object (default: none, the object goes where the source put it in the world).
+        attempts: candidates drawn per plan before giving up.
+        clearance: smallest gap kept between two object footprints (m).
+        footprint_cell: grid cell of the footprint test (m).
+        min_in_view: fraction of each object's points that must project into the image.
+        table: ``(x_min, x_max, y_min, y_max)`` of the support surface (world, m); None =
+            estimated from the source's environment points on the support plane.
+    """
+
+    objects: dict[str, TransformRange] = field(default_factory=lambda: {"default": TransformRange()})
+    table_place: TransformRange = field(default_factory=TransformRange.zero)
+    attempts: int = 50
+    clearance: float = 0.01
+    footprint_cell: float = 0.005
+    min_in_view: float = 0.95
+    table: tuple[float, float, float, float] | None = None
+
+    def range_of(self, name: str) -> TransformRange:
+        return self.objects.get(name, self.objects.get("default", TransformRange()))
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Attributes:
+        lifts: extra transit heights tried in turn when a motion segment collides (m).
+        collision_margin: the arm or a held object closer than this to another object's
+            points collides (m), unless the source came about as close: within
+            ``source_window`` frames of the shown source frame, closer than the edit plus
+            ``source_slack`` (m).
+        arm_samples: arm surface samples checked per frame.
+        rot_weight: metres per radian when measuring path length for retiming.
+        min_frames: shortest regenerated motion segment.
+        max_joint_step: largest allowed change of any joint between consecutive frames (rad).
+        ik_restarts: random restarts when the warm-started IK of a frame fails.
+    """
+
+    lifts: tuple[float, ...] = (0.0, 0.04, 0.08)
+    collision_margin: float = 0.008
+    source_window: int = 3
+    source_slack: float = 0.004
+    arm_samples: int = 3000
+    rot_weight: float = 0.1
+    min_frames: int = 3
+    max_joint_step: float = 0.3
+    ik_restarts: int = 4
+
+
+@dataclass(frozen=True)
+class VariationConfig:
+    """Variation beyond object placement.
+
+    Attributes:
+        robot_start: per-joint offset range of the robot's start configuration (rad).
+        camera_translation: range of the target camera's offset along each world axis (m).
+        camera_rotation: range of the target camera's turn about its look-at point on the
+            table, in azimuth and elevation (rad).
+    """
+
+    robot_start: Interval = (-0.1, 0.1)
+    camera_translation: Interval = (0.0, 0.0)
+    camera_rotation: Interval = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class EditConfig:
+    """Attributes:
+        parse: automatic skill parsing thresholds.
+        segments: a manual parse (``editing.segments``; see ``manual_segments``), or None.
+    """
+
+    parse: ParseConfig = ParseConfig()
+    segments: tuple[Any, ...] | None = None
+    sampling: SamplingConfig = SamplingConfig()
+    motion: MotionConfig = MotionConfig()
+    variation: VariationConfig = VariationConfig()
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "editing") -> "EditConfig":
+        config = from_mapping(cls, data, where)
+        if config.sampling.attempts < 1:
+            raise InputError("must be at least 1", f"{where}.sampling.attempts")
+        if not config.motion.lifts:
+            raise InputError("needs at least one transit height", f"{where}.motion.lifts")
+        return config
