@@ -35,6 +35,8 @@ def from_mapping(cls: type[C], data: Any, where: str) -> C:
     values = {name: _convert(hints[name], value, f"{where}.{name}") for name, value in data.items()}
     try:
         return cls(**values)
+    except InputError:
+        raise
     except (TypeError, ValueError) as err:
         raise InputError(str(err), where) from None
 

@@ -18,6 +18,7 @@ from r2rdreamer.editing.segments import ParseConfig
 from r2rdreamer.errors import InputError
 
 Interval = tuple[float, float]
+FALLBACK_JOINT_STEP = 0.3  # rad per frame, for joints without a velocity limit
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class TransformRange:
 
     @staticmethod
     def zero() -> "TransformRange":
-        return TransformRange((0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0))
+        return TransformRange(*[(0.0, 0.0)] * 6)
 
     def intersect(self, other: "TransformRange") -> "TransformRange":
         lo, hi = np.maximum(self.low, other.low), np.minimum(self.high, other.high)
@@ -92,7 +93,9 @@ class MotionConfig:
         arm_samples: arm surface samples checked per frame.
         rot_weight: metres per radian when measuring path length for retiming.
         min_frames: shortest regenerated motion segment.
-        max_joint_step: largest allowed change of any joint between consecutive frames (rad).
+        max_joint_step: largest allowed change of any joint between consecutive frames (rad);
+            None = each joint's URDF velocity limit over the demo's frame rate (or
+            ``FALLBACK_JOINT_STEP`` where the URDF gives none).
         ik_restarts: random restarts when the warm-started IK of a frame fails.
     """
 
@@ -103,7 +106,7 @@ class MotionConfig:
     arm_samples: int = 3000
     rot_weight: float = 0.1
     min_frames: int = 3
-    max_joint_step: float = 0.3
+    max_joint_step: float | None = None
     ik_restarts: int = 4
 
 

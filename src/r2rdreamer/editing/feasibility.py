@@ -26,13 +26,16 @@ def footprint(points: np.ndarray, cell: float, grow: float) -> np.ndarray:
 
 
 def overlapping_pairs(points: Mapping[int, np.ndarray], cell: float, clearance: float) -> set[tuple[int, int]]:
-    """Object pairs ``(a, b)``, ``a < b``, whose footprints come closer than ``clearance``."""
+    """Object pairs ``(a, b)``, ``a < b``, whose footprints come closer than ``clearance`` while
+    their height ranges overlap (one above the other at a distance does not count)."""
     cells = {k: footprint(p, cell, clearance / 2) for k, p in points.items() if len(p)}
+    z = {k: (points[k][:, 2].min(), points[k][:, 2].max()) for k in cells}
     ids = sorted(cells)
     out = set()
     for n, a in enumerate(ids):
         for b in ids[n + 1:]:
-            if np.intersect1d(cells[a], cells[b], assume_unique=True).size:
+            level = z[a][0] <= z[b][1] + clearance and z[b][0] <= z[a][1] + clearance
+            if level and np.intersect1d(cells[a], cells[b], assume_unique=True).size:
                 out.add((a, b))
     return out
 

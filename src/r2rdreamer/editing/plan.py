@@ -85,18 +85,32 @@ class EditPlan:
                 out[name] = self.initial_transforms[k] @ out[name]
         return out
 
+    def _skill(self, key: int) -> dict[str, Any]:
+        info = dict(self.skill_objects.get(key, {}))
+        if "group" in info:
+            info["group"] = self.group_label(info["group"])
+        return info
+
+    def group_label(self, root: str | None) -> str | None:
+        """A transform group by name: its first object (``obj:1`` -> ``onion``) or the
+        placement it was made for (``place:3`` -> ``table placement (segment 3)``)."""
+        if root is None or not root.startswith("obj:"):
+            return None if root is None else f"table placement (segment {root.split(':')[1]})"
+        k = int(root.split(":")[1])
+        return self.object_names[self.object_ids.index(k)] if k in self.object_ids else root
+
     def to_dict(self) -> dict[str, Any]:
         """Provenance of the plan (small: no per-frame arrays)."""
         return {
             "source_episode": self.source_episode, "seed": self.seed, "source_index": self.source_index,
             "augment_index": self.augment_index, "attempts": self.attempts, "rejections": dict(self.rejections),
-            "group_offsets": {g: list(v) for g, v in self.group_offsets.items()},
+            "group_offsets": {self.group_label(g): list(v) for g, v in self.group_offsets.items()},
             "initial_transforms": {self.object_names[j]: self.initial_transforms[k].tolist()
                                    for j, k in enumerate(self.object_ids)},
             "q_start": self.q_start.tolist(),
             "camera": {"K": self.camera.K.tolist(), "T_world_cam": self.camera.T_world_cam.tolist(),
                        "size": list(self.camera.size)},
             "segments": [{"kind": s.kind, "frames": [s.start, s.end], "source_frames": [s.source_start, s.source_end],
-                          "lift": s.lift, **self.skill_objects.get(s.key, {})} for s in self.segments],
+                          "lift": s.lift, **self._skill(s.key)} for s in self.segments],
             "num_frames": self.num_frames,
         }

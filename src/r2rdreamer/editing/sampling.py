@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from r2rdreamer.editing.binding import bind, rigid_transform
-from r2rdreamer.editing.config import EditConfig, TransformRange
+from r2rdreamer.editing.config import FALLBACK_JOINT_STEP, EditConfig, TransformRange
 from r2rdreamer.editing.feasibility import fraction_in_view, off_table, overlapping_pairs
 from r2rdreamer.editing.collision import CollisionTest
 from r2rdreamer.editing.plan import EditPlan
@@ -65,12 +65,22 @@ class PlanFailure:
     rejections: dict[str, int]
 
 
+def joint_step_bound(robot: RobotModel, fps: float, step: float | None) -> np.ndarray:
+    """``(J,)`` largest change per frame of each joint (rad): ``step``, or the URDF velocity
+    limit over ``fps``."""
+    if step is not None:
+        return np.full(len(robot.joint_names), float(step))
+    v = np.asarray(robot.model.velocityLimit[robot.v_index], dtype=np.float64)
+    return np.where(np.isfinite(v) & (v > 0), v / fps, FALLBACK_JOINT_STEP)
+
+
 class Planner:
     """Plans co-edits of ``source`` for the arm ``robot`` under ``config``."""
 
     def __init__(self, source: EditSource, robot: RobotModel, config: EditConfig = EditConfig()) -> None:
         self.source, self.robot, self.config = source, robot, config
         self.segs = with_gaps(source.segments)
+        self.table = config.sampling.table if config.sampling.table is not None else source.table
         self.ids = tuple(sorted(source.pivots))
         self.held, self.riders = held_per_frame(source.segments, source.num_frames)
         self.configs = [0] + [s.end - 1 for s in self.segs if s.kind == PLACE]
@@ -79,6 +89,7 @@ class Planner:
         # objects resting on one another at the start (a cloth draped over its rack) move as one
         self.binding = bind(self.segs, list(self.ids), together=sorted(self._source_state[0][0]))
         self.groups = [self._group(root, members) for root, members in self.binding.groups.items()]
+        self.max_joint_step = joint_step_bound(robot, source.fps, config.motion.max_joint_step)
         self.collisions = CollisionTest(source, robot, self.ids, self.configs, config.motion)
 
     # ------------------------------------------------------------------ setup
@@ -121,7 +132,7 @@ class Planner:
                if k in X and self.held[f] != k and k not in self.riders[f]}
         s = self.config.sampling
         pairs = overlapping_pairs(pts, s.footprint_cell, s.clearance)
-        off = {k for k, p in pts.items() if off_table(p, self.source.table, s.clearance)}
+        off = {k for k, p in pts.items() if off_table(p, self.table, s.clearance)}
         view = {k: fraction_in_view(p, camera) for k, p in pts.items()}
         return pairs, off, view
 
@@ -151,7 +162,7 @@ class Planner:
                 if not r.success:
                     return "unreachable"
             q[i] = r.q
-        if len(q) > 1 and np.abs(np.diff(q, axis=0)).max() > m.max_joint_step:
+        if len(q) > 1 and (np.abs(np.diff(q, axis=0)) > self.max_joint_step).any():
             return "joint_jump"
         return q
 

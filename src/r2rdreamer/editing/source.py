@@ -39,7 +39,8 @@ class EditSource:
             cloth): their centre, in the end-effector frame, wanders more than
             ``DEFORMABLE_SPREAD_M`` while held.
         pivots: object id -> ``(3,)`` the centre its sampled rotation turns about (frame 0).
-        table: ``(x_min, x_max, y_min, y_max)`` of the support surface at height ``table_z``.
+        table: ``(x_min, x_max, y_min, y_max)`` of the support surface at height ``table_z``, as
+            estimated from the environment points (``editing.sampling.table`` overrides it).
         camera: the source camera (frame 0).
     """
 
@@ -106,8 +107,6 @@ class EditSource:
         pivots = {k: p.mean(axis=0) for k, p in cache[0].items()}
         env = scene.background if scene.prepared and scene.background is not None else scene.frame(0).lifted.environment
         table_z, table = support_surface(env.points)
-        if config.sampling.table is not None:
-            table = config.sampling.table
         cam = scene.camera
         camera = TargetCamera(np.asarray(cam.K), np.asarray(cam.T_world_cam[0]), tuple(cam.image_size))
         return cls(ep.episode_id, float(ep.fps), dict(ep.object_names), states, commands, grip_state, gripper_action,

@@ -1,0 +1,101 @@
+"""``r2rdreamer plan``: parse source demos and draw co-edit plans, without rendering anything.
+
+Prints each episode's skill/motion parse (to check against the video) and a summary of the
+plans drawn from it; ``--out`` writes the plans' provenance (transforms, segments, robot
+start, camera, rejections) as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+from r2rdreamer.commands.dataset import _source_options, open_source
+from r2rdreamer.editing.config import EditConfig
+from r2rdreamer.editing.sampling import REASONS, PlanFailure
+from r2rdreamer.editing.segments import format_table
+from r2rdreamer.editing.session import plan_source
+from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.io.base import atomic_output
+from r2rdreamer.io.metadata import load_structured_file
+from r2rdreamer.robot.model import robot_model
+from r2rdreamer.scene.source import SourceScene
+
+CONFIG_SECTIONS = ("editing",)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="parse source demos and draw co-edit plans (no rendering)")
+    p.add_argument("src", type=Path)
+    _source_options(p)
+    p.add_argument("--num", type=int, default=10, help="plans per source episode")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", type=Path, default=None, help="run config (YAML/JSON) with an 'editing' section")
+    p.add_argument("--episodes", default=None, help="comma-separated episode indices (default: all)")
+    p.add_argument("--camera", default=None, help="camera to lift (default: the first)")
+    p.add_argument("--urdf", type=Path, default=None, help="the arm's URDF, if the dataset's path is not valid here")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", type=Path, default=None, help="write the plans as JSON")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(handler=run_plan)
+
+
+def load_edit_config(path: Path | None) -> EditConfig:
+    """The ``editing`` section of a run config file (defaults without a file)."""
+    if path is None:
+        return EditConfig()
+    data = load_structured_file(path)
+    unknown = sorted(set(data) - set(CONFIG_SECTIONS))
+    if unknown:
+        raise InputError(f"unknown section {unknown[0]!r} (known: {', '.join(CONFIG_SECTIONS)})", str(path))
+    with input_context(path):
+        return EditConfig.from_dict(data.get("editing"))
+
+
+def _indices(text: str | None, n: int) -> list[int]:
+    if text is None:
+        return list(range(n))
+    try:
+        out = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"expected comma-separated integers, got {text!r}", "--episodes") from None
+    bad = [i for i in out if not 0 <= i < n]
+    if bad:
+        raise InputError(f"episode {bad[0]} out of range (the dataset has {n})", "--episodes")
+    return out
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    if args.num < 1 or args.workers < 1:
+        raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
+    config = load_edit_config(args.config)
+    reader = open_source(args, args.src)
+    if args.out is not None and args.out.exists() and not args.overwrite:
+        raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))
+    rows, rejections, failed = [], Counter(), 0
+    for index in _indices(args.episodes, len(reader)):
+        ep = reader.episode(index)
+        with input_context(f"{args.src}: episode {ep.episode_id}"):
+            scene = SourceScene(ep, robot_model(ep.robot.description, args.urdf), args.camera)
+            plans, source = plan_source(scene, config, args.seed, index, args.num, args.workers)
+        print(f"episode {ep.episode_id} ({ep.num_frames} frames)\n{format_table(list(source.segments), ep.object_names)}")
+        for p in plans:
+            rejections.update(p.rejections)
+            if isinstance(p, PlanFailure):
+                failed += 1
+                print(f"  plan {p.augment_index}: none feasible in {p.attempts} candidates {p.rejections}")
+                rows.append({"source_episode": ep.episode_id, "augment_index": p.augment_index, "failed": True,
+                             "attempts": p.attempts, "rejections": p.rejections})
+            else:
+                print(f"  plan {p.augment_index}: {p.num_frames} frames, found after {p.attempts} candidate(s)")
+                rows.append(p.to_dict())
+    counts = ", ".join(f"{r} {rejections[r]}" for r in REASONS if rejections[r]) or "none"
+    print(f"{len(rows) - failed} plans, {failed} without a feasible candidate; rejected candidates: {counts}")
+    if args.out is not None:
+        with atomic_output(args.out, overwrite=True) as tmp:
+            tmp.write_text(json.dumps({"seed": args.seed, "plans": rows}, indent=1))
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
