@@ -43,7 +43,7 @@ class CollisionTest:
         self.source, self.robot, self.ids, self.configs, self.config = source, robot, ids, sorted(configs), config
         self.held, self.riders = held_per_frame(source.segments, source.num_frames)
         n = len(robot.samples.points)
-        self.arm = np.linspace(0, n - 1, min(n, config.arm_samples)).astype(np.int64)
+        self.arm = np.linspace(0, n - 1, min(n, config.arm_samples or n)).astype(np.int64)
         self._trees: dict[tuple, Obstacles | None] = {}
         eye, n_obj = [np.eye(4)] * len(ids), len(ids)
         clearance = np.full((source.num_frames, 2, n_obj), np.inf)  # how close the source came, up to 2 margins

@@ -90,7 +90,8 @@ class MotionConfig:
             points collides (m), unless the source came about as close: within
             ``source_window`` frames of the shown source frame, closer than the edit plus
             ``source_slack`` (m).
-        arm_samples: arm surface samples checked per frame.
+        arm_samples: arm surface samples checked per frame (0 = all of the model's; fewer
+            leave gaps a thin object can slip through).
         rot_weight: metres per radian when measuring path length for retiming.
         min_frames: shortest regenerated motion segment.
         max_joint_step: largest allowed change of any joint between consecutive frames (rad);
@@ -103,7 +104,7 @@ class MotionConfig:
     collision_margin: float = 0.008
     source_window: int = 3
     source_slack: float = 0.004
-    arm_samples: int = 3000
+    arm_samples: int = 0
     rot_weight: float = 0.1
     min_frames: int = 3
     max_joint_step: float | None = None

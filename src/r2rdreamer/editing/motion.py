@@ -84,12 +84,17 @@ class Obstacles:
 
     def __init__(self, points: Mapping[int, np.ndarray]) -> None:
         self.trees = {k: cKDTree(p) for k, p in points.items() if len(p)}
+        self.boxes = {k: (p.min(axis=0), p.max(axis=0)) for k, p in points.items() if len(p)}
 
     def distance(self, query: np.ndarray, bound: float) -> float:
         """Smallest distance between any ``query (M, 3)`` point and any object point (``inf``
-        when none is within ``bound``)."""
+        when none is within ``bound``). Only query points inside an object's bounding box
+        grown by ``bound`` reach its tree, so dense queries stay cheap."""
         best = np.inf
-        for tree in self.trees.values():
-            d, _ = tree.query(query, k=1, distance_upper_bound=bound)
-            best = min(best, float(d.min())) if len(d) else best
+        for k, tree in self.trees.items():
+            lo, hi = self.boxes[k]
+            near = query[((query >= lo - bound) & (query <= hi + bound)).all(axis=1)]
+            if len(near):
+                d, _ = tree.query(near, k=1, distance_upper_bound=bound)
+                best = min(best, float(d.min()))
         return best
