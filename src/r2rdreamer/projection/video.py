@@ -99,6 +99,11 @@ class ControlVideo:
                 self._environment = add_far_background(self._environment, source.fused.far, source.fused.far_rgb)
 
     @property
+    def background_layer(self) -> Splatted | None:
+        """The static environment rendered once in the target camera (None: not fused)."""
+        return self._environment
+
+    @property
     def is_source_camera(self) -> bool:
         """True when the target camera is the source camera (pixel-aligned with it)."""
         cam, src = self.camera, self.source

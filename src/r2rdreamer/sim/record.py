@@ -14,7 +14,7 @@ from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescripti
 from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PANDA_EE_LINK, panda_urdf
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.expert import densify
-from r2rdreamer.sim.framestore import FrameStore
+from r2rdreamer.framestore import FrameStore
 from r2rdreamer.sim.noise import DepthNoise
 from r2rdreamer.sim.tasks.base import Task
 from r2rdreamer.sim.world import HOME_Q

@@ -10,7 +10,7 @@ import numpy as np
 from r2rdreamer.episode import CameraStream, Episode, RobotStream
 from r2rdreamer.errors import InputError
 from r2rdreamer.sim.env import TabletopEnv
-from r2rdreamer.sim.framestore import FrameStore
+from r2rdreamer.framestore import FrameStore
 from r2rdreamer.sim.record import run_episode
 from r2rdreamer.sim.tasks import make_task
 from r2rdreamer.sim.world import HOME_Q, CameraSpec

@@ -1,7 +1,8 @@
-"""Disk-backed frame buffers: the simulator renders frames in time order, writers read them lazily.
+"""Disk-backed frame buffers: a producer (the simulator's renderer, the augment pipeline) writes
+frames in time order, dataset writers read them lazily.
 
-Frames go to ``.npy`` memory maps in a temporary folder, so recording a long episode costs disk,
-not memory; the folder is removed when the store is closed.
+Frames go to ``.npy`` memory maps in a temporary folder, so a long episode costs disk, not
+memory; the folder is removed when the store is closed.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from r2rdreamer.frames import Frames, LoaderFrames
 
-_KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16, ())}
+KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16, ())}
 
 
 class FrameStore:
@@ -26,7 +27,7 @@ class FrameStore:
         self.arrays: dict[tuple[str, str], np.ndarray] = {}
         for cam in cameras:
             for kind in kinds:
-                dtype, tail = _KINDS[kind]
+                dtype, tail = KINDS[kind]
                 path = self.dir / f"{cam}_{kind}.npy"
                 self.arrays[cam, kind] = np.lib.format.open_memmap(path, "w+", dtype, (num_frames, h, w) + tail)
 
