@@ -105,3 +105,33 @@ def test_compiled_camvis_self_holes_equal_the_operators_composed():
         fused = camvis_self_holes(p_rot, b_rot, K, (W, H), radius, 2.0, splat_radius)
         assert composed.any()
         np.testing.assert_array_equal(fused, composed)
+
+
+def test_an_obliquely_seen_flat_surface_is_trusted_and_still_masks_when_turned_away():
+    """A table-top seen at a low angle: with a fixed 1 cm proxy offset the proxies of pixels a
+    few steps away lie in front of the surface and CamVis distrusts most of it; the offset that
+    allows for the slope across the CamVis patch keeps it, and a flipped copy is still masked."""
+    eye = np.array([0.0, -1.0, 0.45])  # about 24 degrees above the plane z = 0
+    g = np.linspace(-0.08, 0.08, 90)
+    x, y = np.meshgrid(g, g)
+    top = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    T_world_cam = np.eye(4)
+    z = -eye / np.linalg.norm(eye)
+    xa = np.cross(z, [0.0, 0.0, 1.0])
+    xa /= np.linalg.norm(xa)
+    T_world_cam[:3, :3] = np.stack([xa, np.cross(z, xa), z], axis=1)
+    T_world_cam[:3, 3] = eye
+    T_cam_world = np.linalg.inv(T_world_cam)
+    p_cam = transform_points(T_cam_world, top)
+    fx = float(K[0, 0])
+    fixed = camvis_self_holes(p_cam, transform_points(T_cam_world, backside_proxy(top, eye, 0.01)), K, (W, H), 2)
+    sloped = camvis_self_holes(p_cam, transform_points(T_cam_world, backside_proxy(top, eye, 0.01, 2, fx)), K, (W, H), 2)
+    footprint = self_occlusion_holes(p_cam, np.zeros(len(p_cam), bool), K, (W, H)).sum()
+    assert fixed.sum() > 0.3 * footprint  # the failure the slope term removes
+    assert sloped.sum() < 0.03 * footprint
+    # the same surface turned upside down about its centre shows its unseen side: all holes
+    R = Rotation.from_euler("x", np.pi).as_matrix()
+    flipped_p = transform_points(T_cam_world, top @ R.T + [0, 0, 0.001])
+    flipped_b = transform_points(T_cam_world, backside_proxy(top, eye, 0.01, 2, fx) @ R.T + [0, 0, 0.001])
+    holes = camvis_self_holes(flipped_p, flipped_b, K, (W, H), 2)
+    assert holes.sum() > 0.5 * self_occlusion_holes(flipped_p, np.zeros(len(top), bool), K, (W, H)).sum()

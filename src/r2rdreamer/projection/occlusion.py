@@ -89,12 +89,24 @@ def _hpr(p: np.ndarray, gamma: float) -> np.ndarray:
     return visible
 
 
-def backside_proxy(p_world: np.ndarray, source_eye_world: np.ndarray, delta: float) -> np.ndarray:
-    """``B_delta (N, 3)``: the source-visible surface pushed ``delta`` metres further along the
-    source camera's viewing rays (world frame, before the object's edit is applied)."""
+PROXY_SLOPE = np.tan(np.deg2rad(70.0))  # steepest surface (normal vs ray) the proxy offset allows for
+
+
+def backside_proxy(p_world: np.ndarray, source_eye_world: np.ndarray, delta: float, radius: int = 0,
+                   focal_px: float | None = None) -> np.ndarray:
+    """``B_delta (N, 3)``: the source-visible surface pushed further along the source camera's
+    viewing rays (world frame, before the object's edit is applied).
+
+    The offset is ``delta`` metres plus, with ``focal_px`` (the source camera's focal length)
+    given, the depth change a surface up to ``PROXY_SLOPE`` oblique shows across CamVis's
+    ``radius`` pixels at the point's distance: otherwise the proxy of a neighbouring pixel
+    on an obliquely seen flat surface (a table-top object at a low camera angle) lies in
+    front of the point itself and CamVis distrusts the whole surface."""
     p = np.asarray(p_world, dtype=np.float64)
     rays = p - np.asarray(source_eye_world, dtype=np.float64)
-    return p + delta * rays / np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-12)
+    dist = np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-12)
+    offset = delta if focal_px is None else delta + radius * dist / focal_px * PROXY_SLOPE
+    return p + offset * rays / dist
 
 
 def camvis(p_cam: np.ndarray, b_cam: np.ndarray, K: np.ndarray, size: tuple[int, int], radius: int,

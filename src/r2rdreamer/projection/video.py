@@ -124,7 +124,8 @@ class ControlVideo:
         eye = self.source.T_world_cam(frame.t)[:3, 3]
         out = {}
         for k, obj in frame.lifted.objects.items():
-            proxy = backside_proxy(obj.points, eye, self.config.delta)
+            proxy = backside_proxy(obj.points, eye, self.config.delta, self.config.camvis_radius,
+                                   float(self.source.K[0, 0]))
             T = edit.object_transforms.get(k)
             if T is not None:
                 out[k] = EditedObject(transform_points(T, obj.points), obj.colors, transform_points(T, proxy))
