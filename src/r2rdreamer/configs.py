@@ -26,19 +26,19 @@ def from_mapping(cls: type[C], data: Any, where: str) -> C:
     if isinstance(data, cls):
         return data
     if not isinstance(data, dict):
-        raise InputError(f"must be a mapping, got {type(data).__name__}", where)
+        raise InputError(f"must be a mapping, got {type(data).__name__}", where or None)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise InputError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(fields))})", where)
+        raise InputError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(fields))})", where or None)
     hints = typing.get_type_hints(cls)
-    values = {name: _convert(hints[name], value, f"{where}.{name}") for name, value in data.items()}
+    values = {name: _convert(hints[name], value, f"{where}.{name}" if where else name) for name, value in data.items()}
     try:
         return cls(**values)
     except InputError:
         raise
     except (TypeError, ValueError) as err:
-        raise InputError(str(err), where) from None
+        raise InputError(str(err), where or None) from None
 
 
 def to_mapping(config: Any) -> Any:

@@ -80,7 +80,7 @@ def test_config_round_trips_and_names_the_bad_field():
     bad = [({"sampling": {"objects": {"pot": {"x": [0.1]}}}}, r"editing.sampling.objects.pot.x: must have 2 entries"),
            ({"sampling": {"objects": {"pot": {"x": [0.2, 0.1]}}}}, r"editing.sampling.objects.pot: x: low 0.2 is above"),
            ({"motion": {"lift": [0.1]}}, r"editing.motion: unknown key 'lift'"),
-           ({"sampling": {"attempts": 0}}, r"editing.sampling.attempts: must be at least 1"),
+           ({"sampling": {"attempts": 0}}, r"editing.sampling: attempts must be at least 1"),
            ({"sampling": {"attempts": 2.5}}, r"editing.sampling.attempts: must be a number \(integer\)"),
            ({"variation": {"robot_start": "wide"}}, r"editing.variation.robot_start: must be a list")]
     for data, message in bad:

@@ -57,4 +57,4 @@ def test_plan_command_prints_the_parse_and_writes_plans(sim_demo, tmp_path, caps
     assert "bad.yaml: editing.motion.max_joint_step: must be a number" in capsys.readouterr().err
     cfg.write_text("edting: {}\n")
     assert main(["plan", str(src), "--config", str(cfg)]) == 2
-    assert "unknown section 'edting'" in capsys.readouterr().err
+    assert "bad.yaml: unknown key 'edting'" in capsys.readouterr().err

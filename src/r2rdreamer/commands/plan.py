@@ -14,18 +14,14 @@ from collections import Counter
 from pathlib import Path
 
 from r2rdreamer.commands.dataset import _source_options, open_source
-from r2rdreamer.editing.config import EditConfig
+from r2rdreamer.config import load_run_config
 from r2rdreamer.editing.sampling import REASONS, PlanFailure
 from r2rdreamer.editing.segments import format_table
 from r2rdreamer.editing.session import plan_source
 from r2rdreamer.errors import InputError, input_context
 from r2rdreamer.io.base import atomic_output
-from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.scene.source import SourceScene
-
-CONFIG_SECTIONS = ("editing",)
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="parse source demos and draw co-edit plans (no rendering)")
@@ -33,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _source_options(p)
     p.add_argument("--num", type=int, default=10, help="plans per source episode")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--config", type=Path, default=None, help="run config (YAML/JSON) with an 'editing' section")
+    p.add_argument("--config", type=Path, default=None, help="run config (YAML/JSON; its 'editing' section applies)")
     p.add_argument("--episodes", default=None, help="comma-separated episode indices (default: all)")
     p.add_argument("--camera", default=None, help="camera to lift (default: the first)")
     p.add_argument("--urdf", type=Path, default=None, help="the arm's URDF, if the dataset's path is not valid here")
@@ -41,18 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help="write the plans as JSON")
     p.add_argument("--overwrite", action="store_true")
     p.set_defaults(handler=run_plan)
-
-
-def load_edit_config(path: Path | None) -> EditConfig:
-    """The ``editing`` section of a run config file (defaults without a file)."""
-    if path is None:
-        return EditConfig()
-    data = load_structured_file(path)
-    unknown = sorted(set(data) - set(CONFIG_SECTIONS))
-    if unknown:
-        raise InputError(f"unknown section {unknown[0]!r} (known: {', '.join(CONFIG_SECTIONS)})", str(path))
-    with input_context(path):
-        return EditConfig.from_dict(data.get("editing"))
 
 
 def _indices(text: str | None, n: int) -> list[int]:
@@ -71,7 +55,7 @@ def _indices(text: str | None, n: int) -> list[int]:
 def run_plan(args: argparse.Namespace) -> int:
     if args.num < 1 or args.workers < 1:
         raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
-    config = load_edit_config(args.config)
+    config = load_run_config(args.config).editing
     reader = open_source(args, args.src)
     if args.out is not None and args.out.exists() and not args.overwrite:
         raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))

@@ -15,7 +15,6 @@ import numpy as np
 
 from r2rdreamer.configs import from_mapping
 from r2rdreamer.editing.segments import ParseConfig
-from r2rdreamer.errors import InputError
 
 Interval = tuple[float, float]
 FALLBACK_JOINT_STEP = 0.3  # rad per frame, for joints without a velocity limit
@@ -78,6 +77,10 @@ class SamplingConfig:
     min_in_view: float = 0.95
     table: tuple[float, float, float, float] | None = None
 
+    def __post_init__(self) -> None:
+        if self.attempts < 1:
+            raise ValueError(f"attempts must be at least 1, got {self.attempts}")
+
     def range_of(self, name: str) -> TransformRange:
         return self.objects.get(name, self.objects.get("default", TransformRange()))
 
@@ -109,6 +112,10 @@ class MotionConfig:
     min_frames: int = 3
     max_joint_step: float | None = None
     ik_restarts: int = 4
+
+    def __post_init__(self) -> None:
+        if not self.lifts:
+            raise ValueError("lifts needs at least one transit height")
 
 
 @dataclass(frozen=True)
@@ -142,9 +149,4 @@ class EditConfig:
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "editing") -> "EditConfig":
-        config = from_mapping(cls, data, where)
-        if config.sampling.attempts < 1:
-            raise InputError("must be at least 1", f"{where}.sampling.attempts")
-        if not config.motion.lifts:
-            raise InputError("needs at least one transit height", f"{where}.motion.lifts")
-        return config
+        return from_mapping(cls, data, where)

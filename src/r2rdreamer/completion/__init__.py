@@ -1,0 +1,1 @@
+"""Completion backends: masked control video -> RGB (base.py: the interface and composition)."""

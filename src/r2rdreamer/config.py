@@ -1,0 +1,102 @@
+"""The run config of ``r2rdreamer augment`` / ``plan``: one typed dataclass per stage, mirrored
+to a YAML / JSON file (``r2rdreamer config --dump`` prints the defaults with comments)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from r2rdreamer.configs import from_mapping, to_mapping
+from r2rdreamer.editing.config import EditConfig
+from r2rdreamer.errors import input_context
+from r2rdreamer.io.metadata import load_structured_file
+from r2rdreamer.projection.render import ProjectionConfig
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Attributes:
+        size: ``[width, height]`` of the augmented video (null = the source camera's).
+        save_control: also write the control video and the hole mask as camera streams
+            ``<camera>_control`` and ``<camera>_holes``.
+        previews: how many augmented episodes per run get a side-by-side preview video.
+        format: ``lerobot`` (default) or ``hdf5`` (robomimic-style) for the dataset.
+    """
+
+    size: tuple[int, int] | None = None
+    save_control: bool = False
+    previews: int = 3
+    format: str = "lerobot"
+
+    def __post_init__(self) -> None:
+        if self.format not in ("lerobot", "hdf5"):
+            raise ValueError(f"format must be 'lerobot' or 'hdf5', got {self.format!r}")
+        if self.size is not None and min(self.size) <= 0:
+            raise ValueError(f"size must be positive, got {list(self.size)}")
+        if self.previews < 0:
+            raise ValueError("previews must be >= 0")
+
+
+@dataclass(frozen=True)
+class CompletionConfig:
+    """Attributes:
+        feather: blend width at the hole edge (px).
+        inpaint_radius, max_age: the classical backend's inpainting neighbourhood (px) and how
+            many frames a last-seen colour stays usable.
+    """
+
+    feather: int = 2
+    inpaint_radius: int = 3
+    max_age: int = 30
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Attributes:
+        prepare_stride: every how many source frames the background-fusion / arm-colour pass reads.
+        camera: the source camera to edit (null = the episode's first).
+    """
+
+    prepare_stride: int = 2
+    camera: str | None = None
+    output: OutputConfig = field(default_factory=OutputConfig)
+    editing: EditConfig = field(default_factory=EditConfig)
+    projection: ProjectionConfig = field(default_factory=ProjectionConfig)
+    completion: CompletionConfig = field(default_factory=CompletionConfig)
+
+    def digest(self) -> str:
+        """Short hash of every setting (provenance: which config made an episode)."""
+        return hashlib.sha256(json.dumps(to_mapping(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_run_config(path: Path | None) -> RunConfig:
+    """The run config in ``path`` (YAML / JSON; missing keys keep their defaults)."""
+    if path is None:
+        return RunConfig()
+    data = load_structured_file(path)
+    with input_context(path):
+        return from_mapping(RunConfig, data, "")
+
+
+SECTION_NOTES = {
+    "output": "what is written: video size, control/hole streams, previews, dataset format",
+    "editing": "co-editing: parse thresholds, transform ranges per object, feasibility, motion, variation "
+               "(docs/editing.md)",
+    "projection": "occlusion-aware projection (CamVis radius, backside proxy offset, ...)",
+    "completion": "composition and the classical backend",
+}
+
+
+def dump_run_config(config: RunConfig = RunConfig()) -> str:
+    """The config as YAML, each section preceded by a comment saying what it holds."""
+    data = to_mapping(config)
+    lines = ["# r2rdreamer run config (r2rdreamer augment --config FILE); every key is optional."]
+    for key, value in data.items():
+        if key in SECTION_NOTES:
+            lines.append(f"\n# {SECTION_NOTES[key]}")
+        lines.append(yaml.safe_dump({key: value}, sort_keys=False, default_flow_style=None).rstrip())
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,194 @@
+"""Source episodes in, augmented episodes out: lift -> parse -> sample + co-edit -> project ->
+complete, one augmented episode at a time.
+
+``augment_source`` plans ``num`` co-edits of one source episode (``editing.session``) and
+renders each into an ``Episode``: the completed RGB video at the output resolution (and, on
+request, the control video and hole mask as extra camera streams), the edited joints, EE
+poses and gripper, actions in the source's layout, and provenance (the plan, the seed, the
+config hash, the simulator block with edited initial poses when the source has one). Frames
+go to a disk-backed store, so memory does not grow with episode length or with ``num``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from r2rdreamer import __version__
+from r2rdreamer.completion.base import Completion, CompletionContext
+from r2rdreamer.config import RunConfig
+from r2rdreamer.editing.plan import EditPlan
+from r2rdreamer.editing.sampling import PlanFailure
+from r2rdreamer.editing.session import plan_many
+from r2rdreamer.editing.source import EditSource
+from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotStream
+from r2rdreamer.errors import InputError
+from r2rdreamer.framestore import FrameStore
+from r2rdreamer.projection.video import ControlVideo
+from r2rdreamer.scene.source import SourceScene
+
+
+@dataclass
+class StageTimes:
+    """Seconds spent per stage, summed over a run."""
+
+    seconds: Counter = field(default_factory=Counter)
+
+    def add(self, stage: str, t0: float) -> float:
+        now = time.perf_counter()
+        self.seconds[stage] += now - t0
+        return now
+
+
+def _resize(frame: np.ndarray, size: tuple[int, int] | None, nearest: bool = False) -> np.ndarray:
+    if size is None or (frame.shape[1], frame.shape[0]) == tuple(size):
+        return frame
+    return cv2.resize(frame, tuple(size), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
+
+
+def scaled_intrinsics(K: np.ndarray, src_size: tuple[int, int], size: tuple[int, int] | None) -> np.ndarray:
+    """``K (3, 3)`` of an image resized from ``src_size`` to ``size`` (pixel centres kept)."""
+    if size is None:
+        return np.asarray(K, dtype=np.float64)
+    sx, sy = size[0] / src_size[0], size[1] / src_size[1]
+    out = np.asarray(K, dtype=np.float64).copy()
+    out[0, 0], out[0, 2] = K[0, 0] * sx, (K[0, 2] + 0.5) * sx - 0.5
+    out[1, 1], out[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    return out
+
+
+def sim_block(episode: Episode, plan: EditPlan) -> dict[str, Any] | None:
+    """The simulator block of an augmented episode (edited initial poses, robot start), when
+    the source carries one; the judge replays from it."""
+    block = episode.provenance.extra.get("sim")
+    if not isinstance(block, dict) or "initial_object_poses" not in block:
+        return None
+    poses = {k: np.asarray(v, dtype=np.float64) for k, v in block["initial_object_poses"].items()}
+    edited = {k: v.tolist() for k, v in plan.initial_object_poses(poses).items()}
+    return {**block, "initial_object_poses": edited, "q_start": plan.q_start.tolist()}
+
+
+def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, config: RunConfig,
+                times: StageTimes, episode_id: str, keep_control: bool = False) -> tuple[Episode, FrameStore]:
+    """The augmented episode of one plan. Its frames live in the returned store: close it once
+    the episode is written. ``keep_control`` keeps the control and hole streams in the store
+    (for previews) even when the episode does not include them."""
+    ep = scene.episode
+    cam_name = scene.camera.name
+    src_size = tuple(plan.camera.size)
+    size = tuple(config.output.size) if config.output.size is not None else src_size
+    control_streams = [f"{cam_name}_control", f"{cam_name}_holes"]
+    save = config.output.save_control or keep_control
+    store = FrameStore([cam_name] + (control_streams if save else []), plan.num_frames, size, kinds=("rgb",))
+    t0 = time.perf_counter()
+    video = ControlVideo(scene, plan.camera, config.projection)
+    env = video.background_layer
+    context = CompletionContext(ep.task, np.asarray(scene.camera.rgb[0]) if video.is_source_camera else None,
+                                None if env is None else env.rgb, None if env is None else env.hit)
+    t0 = times.add("project", t0)
+
+    def controls():
+        nonlocal t0
+        for t, edit in enumerate(plan.frame_edits()):
+            frame = video.frame(edit)
+            t0 = times.add("project", t0)
+            if save:
+                store.put(t, f"{cam_name}_control", "rgb", _resize(frame.rgb, size))
+                holes = np.repeat((frame.unknown * 255).astype(np.uint8)[..., None], 3, axis=2)
+                store.put(t, f"{cam_name}_holes", "rgb", _resize(holes, size, nearest=True))
+            yield frame
+
+    for t, rgb in enumerate(completion.complete(controls(), context)):
+        store.put(t, cam_name, "rgb", _resize(rgb, size))
+        t0 = times.add("complete", t0)
+    K = scaled_intrinsics(plan.camera.K, src_size, size)
+    streams = [cam_name] + (control_streams if config.output.save_control else [])
+    cameras = {name: CameraStream(name, store.frames(name, "rgb"), K, plan.camera.T_world_cam) for name in streams}
+    extra: dict[str, Any] = {"augment": {**plan.to_dict(), "config_hash": config.digest(), "tool_version": __version__,
+                                         "completion": completion.name}}
+    block = sim_block(ep, plan)
+    if block is not None:
+        extra["sim"] = block
+    episode = Episode(
+        episode_id=episode_id, task=ep.task, fps=ep.fps, cameras=cameras,
+        robot=RobotStream(ep.robot.description, plan.joint_positions, plan.states, plan.gripper_state),
+        actions=plan.actions(ep.action_spec), action_spec=ep.action_spec, object_names=dict(ep.object_names),
+        provenance=Provenance("r2rdreamer.augment", ep.episode_id, plan.seed, __version__, extra))
+    return episode, store
+
+
+def check_source(episode: Episode, config: RunConfig, where: str) -> None:
+    """Refuse, before anything is written, a source episode augment cannot edit: no calibrated
+    camera with depth and object masks, no task objects named, unknown action layout, or a
+    gripper that never closes (no skill to edit) while no manual parse is given."""
+    name = config.camera or next(iter(episode.cameras))
+    if name not in episode.cameras:
+        raise InputError(f"no camera {name!r} (have {sorted(episode.cameras)})", f"{where}: camera")
+    cam = episode.cameras[name]
+    if not cam.has_calibration:
+        raise InputError("has no calibration (K and T_world_cam); pass --calibration", f"{where}: cameras.{name}")
+    if cam.depth is None:
+        raise InputError("has no depth", f"{where}: cameras.{name}.depth")
+    if cam.masks is None or not episode.object_names:
+        raise InputError("has no object masks (a label feature or mask folder naming the task objects); augment "
+                         "edits the masked objects", f"{where}: cameras.{name}.masks")
+    if episode.action_spec.kind not in ("ee_pose_absolute", "joint_position"):
+        raise InputError("augment needs to know what the actions mean (ee_pose_absolute or joint_position); "
+                         "describe them with --calibration", f"{where}: action_spec")
+    if config.editing.segments is None:
+        grip = episode.robot.gripper
+        if episode.action_spec.gripper:
+            grip = np.asarray(episode.actions)[:, -1]
+        if grip is None or not (np.asarray(grip) >= config.editing.parse.closed_above).any():
+            raise InputError("the gripper never closes: there is no grasp to edit (give editing.segments to parse "
+                             "it by hand)", f"{where}: gripper")
+
+
+@dataclass
+class SourceResult:
+    """Accounting of one source episode's augmentation."""
+
+    source_episode: str
+    produced: int = 0
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    attempts: int = 0
+    rejections: Counter = field(default_factory=Counter)
+    source: EditSource | None = None  # what planning read from the source (pivots, table, parse)
+
+
+def augment_source(scene: SourceScene, source_index: int, num: int, seed: int, completion: Completion,
+                   config: RunConfig, times: StageTimes, result: SourceResult, workers: int = 1,
+                   skip: frozenset[int] = frozenset(), previews: int = 0) -> Iterator[tuple[EditPlan, Episode, FrameStore]]:
+    """Yield ``(plan, episode, store)`` for plans ``0..num-1`` of one source (those in ``skip``
+    are planned but not rendered: resuming; the first ``previews`` keep their control
+    streams in the store). Failed plans are recorded in ``result``."""
+    t0 = time.perf_counter()
+    scene.prepare(stride=config.prepare_stride)
+    t0 = times.add("lift", t0)
+    source = EditSource.from_scene(scene, config.editing)
+    result.source = source
+    t0 = times.add("parse", t0)
+    plans = plan_many(source, scene.robot, config.editing, seed, source_index, num, workers)
+    times.add("plan", t0)
+    for p in plans:
+        result.attempts += p.attempts
+        result.rejections.update(p.rejections)
+        if isinstance(p, PlanFailure):
+            result.failed.append({"augment_index": p.augment_index, "attempts": p.attempts, "rejections": p.rejections})
+            continue
+        if p.augment_index in skip:
+            continue
+        episode, store = render_plan(scene, p, completion, config, times, augmented_id(scene.episode.episode_id, p.augment_index),
+                                     keep_control=p.augment_index < previews)
+        result.produced += 1
+        yield p, episode, store
+
+
+def augmented_id(source_episode: str, augment_index: int) -> str:
+    return f"{source_episode}_aug{augment_index:04d}"

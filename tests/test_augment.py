@@ -1,0 +1,179 @@
+"""``r2rdreamer augment`` end to end on a recorded sim demo: a LeRobot dataset LeRobot loads,
+previews, the simulator's verdict, worker-count determinism, resuming, and refused inputs."""
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from r2rdreamer.cli import main
+from r2rdreamer.completion.base import CompletionContext, NoCompletion, compose, feather_weights
+from r2rdreamer.completion.classical import ClassicalCompletion
+from r2rdreamer.io import open_dataset, write_dataset
+from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
+from r2rdreamer.runs import RunDir
+from r2rdreamer.sim.replay import Judge
+
+
+@pytest.fixture(scope="module")
+def source(sim_demo, tmp_path_factory):
+    ep, _ = sim_demo
+    path = tmp_path_factory.mktemp("aug") / "src"
+    write_dataset(iter([ep]), path, "folder")
+    return path
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
+
+
+@pytest.fixture(scope="module")
+def run(source, tmp_path_factory):
+    out = tmp_path_factory.mktemp("aug") / "run"
+    assert main(["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1",
+                 "--quiet"]) == 0
+    return out
+
+
+def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim_demo):
+    ep, _ = sim_demo
+    ds = LeRobotDataset("local/aug", root=run / "dataset", video_backend="pyav")
+    assert ds.num_episodes == 2
+    item = ds[5]
+    assert tuple(item["observation.images.front"].shape) == (3, 120, 160)
+    assert item["task"] == ep.task and item["action"].shape == (7,)
+    report = json.loads((run / "augment_report.json").read_text())
+    assert report["requested"] == report["produced"] == 2 and report["attempts"] >= 2
+    assert set(report["seconds"]) >= {"lift", "parse", "plan", "project", "complete", "write"}
+    assert (run / "previews" / "e_aug0000.mp4").stat().st_size > 0
+    assert not (run / "previews" / "e_aug0001.mp4").exists()  # --previews 1
+    assert (run / "previews" / "placements_e.png").is_file()
+    assert not (run / ".staging").exists()
+    # provenance: the plan and the edited initial poses the simulator replays from
+    reader = open_dataset(run / "dataset")
+    episodes = [reader.episode(i) for i in range(len(reader))]
+    assert [e.episode_id for e in episodes] == ["e_aug0000", "e_aug0001"]
+    judge = Judge()
+    for e in episodes:
+        assert e.provenance.source_episode == ep.episode_id
+        assert e.provenance.extra["augment"]["seed"] == 1
+        result, _, _ = judge.replay(e)
+        assert result.success, result.reason
+    # the same command again finds the finished run and writes nothing
+    before = _hashes(run / "dataset")
+    assert main(["augment", str(source), "--out", str(run), "--num", "2", "--seed", "1", "--previews", "1",
+                 "--quiet"]) == 0
+    assert _hashes(run / "dataset") == before
+
+
+def test_one_or_two_workers_give_identical_data_files(source, run, tmp_path):
+    out = tmp_path / "two"
+    assert main(["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1",
+                 "--workers", "2", "--quiet"]) == 0
+    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+
+
+def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, monkeypatch):
+    out = tmp_path / "crash"
+    commit = RunDir.commit
+    calls = []
+
+    def crash_after_first(self, episode):
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(episode.episode_id)
+        commit(self, episode)
+
+    monkeypatch.setattr(RunDir, "commit", crash_after_first)
+    args = ["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1", "--quiet"]
+    assert main(args) == 130
+    assert not (out / "dataset").exists() and len(list((out / ".staging").glob("*.hdf5"))) == 1
+    monkeypatch.setattr(RunDir, "commit", commit)
+    assert main(args) == 0
+    reader = open_dataset(out / "dataset")
+    assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000",
+                                                                          "e_aug0001"]
+    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+
+
+def test_bad_inputs_exit_2_and_write_nothing(source, sim_demo, tmp_path, capsys):
+    ep, _ = sim_demo
+    out = tmp_path / "out"
+
+    def refused(args, message, src=source):
+        assert main(["augment", str(src), "--out", str(out), "--quiet", *args]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+        assert not out.exists()
+
+    refused(["--num", "0"], "--num: must be at least 1")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("editing:\n  sampling:\n    atempts: 3\n")
+    refused(["--config", str(cfg)], "c.yaml: editing.sampling: unknown key 'atempts'")
+    refused(["--completion", "magic"], "unknown completion backend 'magic'")
+    cam = ep.cameras["front"]
+    no_masks = dataclasses.replace(ep, cameras={"front": dataclasses.replace(cam, masks=None)}, object_names={})
+    write_dataset(iter([no_masks]), tmp_path / "nomask", "folder")
+    refused([], "has no object masks", tmp_path / "nomask")
+    still = np.array(ep.actions)
+    still[:, -1] = 0.0
+    open_gripper = dataclasses.replace(ep, actions=still, robot=dataclasses.replace(ep.robot, gripper=np.zeros(ep.num_frames)))
+    write_dataset(iter([open_gripper]), tmp_path / "open", "folder")
+    refused([], "the gripper never closes", tmp_path / "open")
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert main(["augment", str(source), "--out", str(out), "--quiet"]) == 2
+    assert "is not empty and holds no augment run" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_a_run_directory_of_another_run_is_refused(source, run, capsys):
+    assert main(["augment", str(source), "--out", str(run), "--num", "3", "--seed", "1", "--quiet"]) == 2
+    assert "holds the output of an augment run with other arguments" in capsys.readouterr().err
+
+
+def _frame(rgb, unknown, label):
+    return ControlFrame(rgb, rgb, unknown, np.ones(unknown.shape, np.float32), label)
+
+
+def test_classical_completion_fills_from_background_then_time_then_inpainting():
+    h, w = 20, 30
+    rgb = np.full((h, w, 3), 100, np.uint8)
+    unknown = np.zeros((h, w), bool)
+    unknown[5:9, 5:9] = True  # environment hole, background known there
+    unknown[12:15, 20:24] = True  # object hole: inpainted from its surroundings
+    label = np.full((h, w), ENVIRONMENT, np.int32)
+    label[10:18, 18:26] = 1
+    control = rgb.copy()
+    control[unknown] = 0
+    background = np.full((h, w, 3), 30, np.uint8)
+    known = np.ones((h, w), bool)
+    ctx = CompletionContext("task", None, background, known)
+    out = next(ClassicalCompletion(feather=0).complete([_frame(control, unknown, label)], ctx))
+    assert (out[5:9, 5:9] == 30).all()  # background
+    assert np.abs(out[12:15, 20:24].astype(int) - 100).max() <= 2  # inpainted from the object around it
+    assert (out[~unknown] == 100).all()  # known pixels untouched
+    # without a background, a pixel seen in an earlier frame keeps its last colour
+    first, second = control.copy(), control.copy()
+    first[5:9, 5:9] = 77
+    unk1 = unknown.copy()
+    unk1[5:9, 5:9] = False
+    frames = [_frame(first, unk1, label), _frame(second, unknown, label)]
+    out = list(ClassicalCompletion(feather=0).complete(frames, CompletionContext()))[1]
+    assert (out[5:9, 5:9] == 77).all()
+    black = next(NoCompletion().complete([_frame(control, unknown, label)], CompletionContext()))
+    assert (black[unknown] == 0).all()
+
+
+def test_composition_keeps_control_pixels_and_feathers_the_edge():
+    unknown = np.zeros((9, 9), bool)
+    unknown[:, 5:] = True
+    w = feather_weights(unknown, 2)
+    assert (w[:, 5:] == 1).all() and (w[:, :2] == 0).all() and 0 < w[0, 4] < 1 and w[0, 3] < w[0, 4]
+    out = compose(np.zeros((9, 9, 3), np.uint8), unknown, np.full((9, 9, 3), 200, np.uint8), feather=0)
+    assert (out[:, 5:] == 200).all() and (out[:, :5] == 0).all()
