@@ -1,8 +1,9 @@
-"""``r2rdreamer demo``: the end-to-end path that exists today, on the embedded simulated task.
+"""``r2rdreamer demo``: the main job on the embedded simulated task.
 
-Records source demos of a default task in the simulator (LeRobot dataset with RGB, depth,
-masks, calibration, joints, EE poses, gripper, actions, language), inspects the dataset
-(every frame decoded and checked) and replays it in the simulator as the judge.
+Records a source demo of a default task in the simulator (LeRobot dataset with RGB, depth,
+masks, calibration, joints, EE poses, gripper, actions, language), augments it into a few
+edited demos with the classical completion backend (dataset, previews, report), and replays
+the augmented demos in the simulator as the judge.
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ DEFAULT_TASK = "pot_food"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="record, inspect and replay a simulated source demo")
+    p = sub.add_parser("demo", help="record a simulated source demo, augment it, judge the result in the simulator")
     p.add_argument("--out", type=Path, default=Path("demo_output"))
     p.add_argument("--task", default=DEFAULT_TASK)
     p.add_argument("--episodes", type=int, default=1)
     p.add_argument("--size", default="320x240", help="WIDTHxHEIGHT")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--num", type=int, default=4, help="augmented demos per source demo")
     p.set_defaults(handler=run_demo)
 
 
@@ -50,9 +52,20 @@ def run_demo(args: argparse.Namespace) -> int:
     print(f"recorded {n} {task.name} source demo(s) -> {source}\n")
     reader = open_dataset(source)
     print("\n".join(summarize(reader).lines()) + "\n")
+    from r2rdreamer.cli import main
+
+    augmented = out / "augmented"
+    code = main(["augment", str(source), "--out", str(augmented), "--num", str(args.num), "--seed", str(args.seed),
+                 "--previews", str(args.num)])
+    if code:
+        return code
     judge = Judge()
-    summary = report([judge.replay(ep)[0] for ep in reader])
+    summary = report([judge.replay(ep)[0] for ep in open_dataset(augmented / "dataset")])
     (out / "replay_report.json").write_text(json.dumps(summary, indent=1))
-    print(f"replayed in the simulator: success rate {summary['success_rate']:.2f} -> {out / 'replay_report.json'}")
-    print(f"demo output under {out.resolve()}")
+    print(f"\naugmented demos replayed in the simulator: success rate {summary['success_rate']:.2f} "
+          f"({summary['successes']}/{summary['episodes']}) -> {out / 'replay_report.json'}")
+    print(f"source demo:       {source.resolve()}")
+    print(f"augmented dataset: {(augmented / 'dataset').resolve()} (LeRobot)")
+    print(f"previews:          {(augmented / 'previews').resolve()}")
+    print(f"run report:        {(augmented / 'augment_report.json').resolve()}")
     return 0
