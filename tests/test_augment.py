@@ -177,3 +177,21 @@ def test_composition_keeps_control_pixels_and_feathers_the_edge():
     assert (w[:, 5:] == 1).all() and (w[:, :2] == 0).all() and 0 < w[0, 4] < 1 and w[0, 3] < w[0, 4]
     out = compose(np.zeros((9, 9, 3), np.uint8), unknown, np.full((9, 9, 3), 200, np.uint8), feather=0)
     assert (out[:, 5:] == 200).all() and (out[:, :5] == 0).all()
+
+
+def test_score_compares_control_and_completion_with_ground_truth_renders(source, run, tmp_path, capsys):
+    aug = tmp_path / "none"
+    assert main(["augment", str(source), "--out", str(aug), "--num", "1", "--seed", "1", "--completion", "none",
+                 "--save-control", "--previews", "0", "--quiet"]) == 0
+    truth = tmp_path / "truth"
+    assert main(["sim", "replay", str(aug / "dataset"), "--render", str(truth), "--out", str(tmp_path / "r.json"),
+                 "--quiet"]) == 0
+    out = tmp_path / "score.json"
+    assert main(["score", str(aug / "dataset"), "--truth", str(truth), "--out", str(out)]) == 0
+    o = json.loads(out.read_text())["overall"]
+    assert o["control_known_psnr"] > 18.0  # the projection agrees with what the simulator shows
+    assert o["completed_holes_psnr"] < o["control_known_psnr"]  # black holes are not the truth
+    assert 0.0 < o["hole_fraction"] < 0.2
+    # a dataset without control streams cannot be scored
+    assert main(["score", str(run / "dataset"), "--truth", str(truth), "--out", str(out)]) == 2
+    assert "augment with --save-control" in capsys.readouterr().err
