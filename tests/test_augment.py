@@ -195,3 +195,14 @@ def test_score_compares_control_and_completion_with_ground_truth_renders(source,
     # a dataset without control streams cannot be scored
     assert main(["score", str(run / "dataset"), "--truth", str(truth), "--out", str(out)]) == 2
     assert "augment with --save-control" in capsys.readouterr().err
+
+
+def test_config_dump_loads_back_as_the_defaults(tmp_path, capsys):
+    from r2rdreamer.config import RunConfig, load_run_config
+
+    assert main(["config", "--dump"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("# r2rdreamer run config") and "# co-editing" in text
+    path = tmp_path / "run.yaml"
+    path.write_text(text)
+    assert load_run_config(path) == RunConfig()

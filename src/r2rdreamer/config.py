@@ -98,5 +98,8 @@ def dump_run_config(config: RunConfig = RunConfig()) -> str:
     for key, value in data.items():
         if key in SECTION_NOTES:
             lines.append(f"\n# {SECTION_NOTES[key]}")
-        lines.append(yaml.safe_dump({key: value}, sort_keys=False, default_flow_style=None).rstrip())
+        if isinstance(value, dict):
+            lines.append(yaml.safe_dump({key: value}, sort_keys=False, default_flow_style=None).rstrip())
+        else:  # a scalar would come out as a flow mapping of its own
+            lines.append(f"{key}: {json.dumps(value)}")
     return "\n".join(lines) + "\n"
