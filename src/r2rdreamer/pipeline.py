@@ -1,9 +1,9 @@
 """Source episodes in, augmented episodes out: lift -> parse -> sample + co-edit -> project ->
 complete, one augmented episode at a time.
 
-``augment_source`` plans ``num`` co-edits of one source episode (``editing.session``) and
-renders each into an ``Episode``: the completed RGB video at the output resolution (and, on
-request, the control video and hole mask as extra camera streams), the edited joints, EE
+``render_plan`` renders one co-edit plan of a source episode into an ``Episode`` (``jobs.py``
+plans and renders many, in one process or several): the completed RGB video at the output
+resolution (and, on request, the control video and hole mask as extra camera streams), the edited joints, EE
 poses and gripper, actions in the source's layout, and provenance (the plan, the seed, the
 config hash, the simulator block with edited initial poses when the source has one). Frames
 go to a disk-backed store, so memory does not grow with episode length or with ``num``.
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,9 +23,6 @@ from r2rdreamer import __version__
 from r2rdreamer.completion.base import Completion, CompletionContext
 from r2rdreamer.config import RunConfig
 from r2rdreamer.editing.plan import EditPlan
-from r2rdreamer.editing.sampling import PlanFailure
-from r2rdreamer.editing.session import plan_many
-from r2rdreamer.editing.source import EditSource
 from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotStream
 from r2rdreamer.errors import InputError
 from r2rdreamer.framestore import FrameStore
@@ -148,46 +144,6 @@ def check_source(episode: Episode, config: RunConfig, where: str) -> None:
         if grip is None or not (np.asarray(grip) >= config.editing.parse.closed_above).any():
             raise InputError("the gripper never closes: there is no grasp to edit (give editing.segments to parse "
                              "it by hand)", f"{where}: gripper")
-
-
-@dataclass
-class SourceResult:
-    """Accounting of one source episode's augmentation."""
-
-    source_episode: str
-    produced: int = 0
-    failed: list[dict[str, Any]] = field(default_factory=list)
-    attempts: int = 0
-    rejections: Counter = field(default_factory=Counter)
-    source: EditSource | None = None  # what planning read from the source (pivots, table, parse)
-
-
-def augment_source(scene: SourceScene, source_index: int, num: int, seed: int, completion: Completion,
-                   config: RunConfig, times: StageTimes, result: SourceResult, workers: int = 1,
-                   skip: frozenset[int] = frozenset(), previews: int = 0) -> Iterator[tuple[EditPlan, Episode, FrameStore]]:
-    """Yield ``(plan, episode, store)`` for plans ``0..num-1`` of one source (those in ``skip``
-    are planned but not rendered: resuming; the first ``previews`` keep their control
-    streams in the store). Failed plans are recorded in ``result``."""
-    t0 = time.perf_counter()
-    scene.prepare(stride=config.prepare_stride)
-    t0 = times.add("lift", t0)
-    source = EditSource.from_scene(scene, config.editing)
-    result.source = source
-    t0 = times.add("parse", t0)
-    plans = plan_many(source, scene.robot, config.editing, seed, source_index, num, workers)
-    times.add("plan", t0)
-    for p in plans:
-        result.attempts += p.attempts
-        result.rejections.update(p.rejections)
-        if isinstance(p, PlanFailure):
-            result.failed.append({"augment_index": p.augment_index, "attempts": p.attempts, "rejections": p.rejections})
-            continue
-        if p.augment_index in skip:
-            continue
-        episode, store = render_plan(scene, p, completion, config, times, augmented_id(scene.episode.episode_id, p.augment_index),
-                                     keep_control=p.augment_index < previews)
-        result.produced += 1
-        yield p, episode, store
 
 
 def augmented_id(source_episode: str, augment_index: int) -> str:

@@ -49,10 +49,11 @@ def write_preview(path: Path, source: Episode, camera: str, plan: EditPlan, epis
     tmp.replace(path)
 
 
-def placement_map(path: Path, pivots: dict[str, np.ndarray], plans: Iterable[EditPlan],
+def placement_map(path: Path, pivots: dict[str, np.ndarray], placements: Iterable[dict[str, np.ndarray]],
                   table: tuple[float, float, float, float], pixels_per_m: float = 800.0) -> None:
     """``path`` (PNG): the table seen from above (x up, y left, as from the robot's base),
-    each object's source position as a ring and its sampled initial positions as dots."""
+    each object's source centre as a ring and, per augmented demo (``{name: initial
+    transform (4, 4)}``), where that centre was moved to as a dot."""
     x0, x1, y0, y1 = table
     w, h = int((y1 - y0) * pixels_per_m) + 1, int((x1 - x0) * pixels_per_m) + 1
     scale = min(1.0, 900.0 / max(w, h))
@@ -62,11 +63,12 @@ def placement_map(path: Path, pivots: dict[str, np.ndarray], plans: Iterable[Edi
     def px(p: np.ndarray) -> tuple[int, int]:
         return int(round((y1 - p[1]) * ppm)), int(round((x1 - p[0]) * ppm))
 
+    pivots = {k: np.asarray(v, dtype=np.float64) for k, v in pivots.items()}
     names = sorted(pivots)
-    for plan in plans:
-        for j, name in enumerate(plan.object_names):
+    for placement in placements:
+        for name, T in placement.items():
             if name in pivots:
-                T = plan.initial_transforms[plan.object_ids[j]]
+                T = np.asarray(T, dtype=np.float64)
                 c = COLORS[names.index(name) % len(COLORS)]
                 cv2.circle(img, px(T[:3, :3] @ pivots[name] + T[:3, 3]), 3, c, -1, cv2.LINE_AA)
     for i, name in enumerate(names):

@@ -19,11 +19,10 @@ from r2rdreamer.completion.base import make_completion
 from r2rdreamer.config import RunConfig, dump_run_config, load_run_config
 from r2rdreamer.editing.sampling import REASONS
 from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.pipeline import SourceResult, StageTimes, augment_source, augmented_id, check_source
-from r2rdreamer.previews import placement_map, write_preview
-from r2rdreamer.robot.model import robot_model
+from r2rdreamer.jobs import SourceSpec, run_jobs
+from r2rdreamer.pipeline import augmented_id, check_source
+from r2rdreamer.previews import placement_map
 from r2rdreamer.runs import RunDir
-from r2rdreamer.scene.source import SourceScene
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", type=Path, default=None, help="run config (YAML/JSON; see `r2rdreamer config --dump`)")
     p.add_argument("--completion", default="classical", help="classical (CPU, default), none, or wan")
-    p.add_argument("--workers", type=int, default=1, help="processes for planning")
+    p.add_argument("--workers", type=int, default=1, help="processes (each prepares the source and renders demos)")
     p.add_argument("--episodes", default=None, help="comma-separated source episode indices (default: all)")
     p.add_argument("--size", default=None, help="WIDTHxHEIGHT of the output video (default: the source's)")
     p.add_argument("--format", choices=("lerobot", "hdf5"), default=None, help="dataset format (default: lerobot)")
@@ -75,9 +74,7 @@ def run_augment(args: argparse.Namespace) -> int:
     if args.num < 1 or args.workers < 1:
         raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
     config = _config(args)
-    c = config.completion
-    options = {"feather": c.feather, "inpaint_radius": c.inpaint_radius, "max_age": c.max_age}
-    completion = make_completion(args.completion, **(options if args.completion == "classical" else {}))
+    make_completion(args.completion)  # an unknown backend is refused before anything is written
     reader = open_source(args, args.src)
     indices = _indices(args.episodes, len(reader))
     for i in indices:  # every bad source is reported before anything is written
@@ -89,49 +86,37 @@ def run_augment(args: argparse.Namespace) -> int:
         print(f"{args.out} already holds this run's output ({run.dataset})")
         return 0
     quiet = args.quiet or not sys.stderr.isatty()
-    times, results, produced_ids = StageTimes(), [], []
+    seconds, rejections, failed, produced_ids, attempts = Counter(), Counter(), {}, [], 0
     t_start = time.perf_counter()
     with tqdm(total=len(indices) * args.num, unit="demo", disable=quiet, file=sys.stderr) as bar:
         for index in indices:
-            ep = reader.episode(index)
-            result = SourceResult(ep.episode_id)
-            with input_context(f"{args.src}: episode {ep.episode_id}"):
-                scene = SourceScene(ep, robot_model(ep.robot.description, args.urdf), config.camera)
-            skip = frozenset(i for i in range(args.num) if run.staged(augmented_id(ep.episode_id, i)))
-            previews = max(0, config.output.previews - len(produced_ids))
-            plans = []
-            for plan, episode, store in augment_source(scene, index, args.num, args.seed, completion, config, times,
-                                                       result, args.workers, skip, previews):
-                try:
-                    t0 = time.perf_counter()
-                    run.commit(episode)
-                    t0 = times.add("write", t0)
-                    if plan.augment_index < previews:
-                        write_preview(run.previews / f"{episode.episode_id}.mp4", ep, scene.camera.name, plan, episode,
-                                      store, ep.fps)
-                        times.add("previews", t0)
-                finally:
-                    store.close()
-                plans.append(plan)
-                bar.update(1)
-                bar.set_postfix(attempts=result.attempts + sum(r.attempts for r in results))
-            bar.update(len(skip))
-            if plans and result.source is not None:
-                src = result.source
-                pivots = {src.name(k): p for k, p in src.pivots.items()}
-                table = config.editing.sampling.table or src.table
-                placement_map(run.previews / f"placements_{ep.episode_id}.png", pivots, plans, table)
-            produced_ids += [augmented_id(ep.episode_id, i) for i in range(args.num)
-                             if run.staged(augmented_id(ep.episode_id, i))]
-            result.produced = sum(run.staged(augmented_id(ep.episode_id, i)) for i in range(args.num))
-            results.append(result)
-    rejections = sum((r.rejections for r in results), Counter())
+            ep_id = reader.episode(index).episode_id
+            todo = [i for i in range(args.num) if not run.staged(augmented_id(ep_id, i))]
+            bar.update(args.num - len(todo))
+            spec = SourceSpec(str(args.src), args.from_format, str(args.calibration) if args.calibration else None,
+                              index, str(args.urdf) if args.urdf else None, config, args.completion, args.seed,
+                              str(args.out), run.key, max(0, config.output.previews - len(produced_ids)))
+            placements, pivots, table = [], {}, None
+            with input_context(f"{args.src}: episode {ep_id}"):
+                for r in run_jobs(spec, todo, args.workers):
+                    attempts += r.attempts
+                    rejections.update(r.rejections)
+                    seconds.update(r.seconds)
+                    pivots, table = r.pivots, r.table
+                    if r.episode_id is None:
+                        failed.setdefault(ep_id, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
+                                                            "rejections": r.rejections})
+                    else:
+                        placements.append(r.placement)
+                    bar.update(1)
+                    bar.set_postfix(attempts=attempts)
+            if placements:
+                placement_map(run.previews / f"placements_{ep_id}.png", pivots, placements, table)
+            produced_ids += [augmented_id(ep_id, i) for i in range(args.num) if run.staged(augmented_id(ep_id, i))]
     report = {
-        "requested": args.num * len(indices), "produced": len(produced_ids),
-        "attempts": sum(r.attempts for r in results),
-        "rejections": {r: rejections[r] for r in REASONS if rejections[r]},
-        "failed_plans": {r.source_episode: r.failed for r in results if r.failed},
-        "seconds": dict(times.seconds), "format": config.output.format, "completion": args.completion,
+        "requested": args.num * len(indices), "produced": len(produced_ids), "attempts": attempts,
+        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "failed_plans": failed,
+        "seconds": dict(seconds), "workers": args.workers, "format": config.output.format, "completion": args.completion,
         "config": config.digest(), "episodes": produced_ids,
     }
     n = run.finish(produced_ids, config.output.format, report)

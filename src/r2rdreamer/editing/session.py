@@ -14,6 +14,7 @@ from r2rdreamer.editing.config import EditConfig
 from r2rdreamer.editing.plan import EditPlan
 from r2rdreamer.editing.sampling import PlanFailure, Planner
 from r2rdreamer.editing.source import EditSource
+from r2rdreamer.parallel import one_thread_per_worker, single_threaded
 from r2rdreamer.robot.model import RobotModel
 from r2rdreamer.scene.source import SourceScene
 
@@ -22,6 +23,7 @@ _worker: Planner | None = None
 
 def _init(source: EditSource, robot: RobotModel, config: EditConfig) -> None:
     global _worker
+    single_threaded()
     _worker = Planner(source, robot, config)
 
 
@@ -39,7 +41,8 @@ def plan_many(source: EditSource, robot: RobotModel, config: EditConfig, seed: i
         return [planner.plan(*job) for job in jobs]
     ctx = mp.get_context("spawn")  # no forked copies of threaded libraries
     init = (source, robot, config)  # the model pickles as its URDF path and settings
-    with ProcessPoolExecutor(min(workers, num), mp_context=ctx, initializer=_init, initargs=init) as pool:
+    with one_thread_per_worker(), ProcessPoolExecutor(min(workers, num), mp_context=ctx, initializer=_init,
+                                                      initargs=init) as pool:
         return list(pool.map(_plan, jobs))
 
 

@@ -1,0 +1,143 @@
+"""One source episode's augmentation as independent jobs, in this process or in worker processes.
+
+Job ``i`` plans co-edit ``(seed, source_index, i)``, renders it, commits the episode to the run's
+staging and (for the first few) writes its preview. A job depends on its indices alone, so the
+staged files are identical for any number of workers. Each worker opens the dataset and
+prepares the source itself (the ``SourceSpec`` travels, not the frames).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections import Counter
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from r2rdreamer.completion.base import make_completion
+from r2rdreamer.parallel import one_thread_per_worker, single_threaded
+from r2rdreamer.config import RunConfig
+from r2rdreamer.editing.sampling import PlanFailure, Planner
+from r2rdreamer.editing.source import EditSource
+from r2rdreamer.io import load_calibration, open_dataset
+from r2rdreamer.pipeline import StageTimes, augmented_id, render_plan
+from r2rdreamer.previews import write_preview
+from r2rdreamer.robot.model import robot_model
+from r2rdreamer.runs import RunDir
+from r2rdreamer.scene.source import SourceScene
+
+
+@dataclass(frozen=True)
+class SourceSpec:
+    """Everything a process needs to augment one source episode."""
+
+    dataset: str
+    from_format: str | None
+    calibration: str | None
+    index: int
+    urdf: str | None
+    config: RunConfig
+    completion: str
+    seed: int
+    run_root: str
+    run_key: dict[str, Any]
+    previews: int  # jobs with augment_index below this write a preview
+
+
+@dataclass
+class JobResult:
+    augment_index: int
+    episode_id: str | None  # None: no feasible plan
+    attempts: int
+    rejections: dict[str, int]
+    placement: dict[str, list] = field(default_factory=dict)  # object name -> initial transform
+    seconds: Counter = field(default_factory=Counter)
+    pivots: dict[str, list] = field(default_factory=dict)  # object name -> source centre (placement map)
+    table: tuple[float, float, float, float] | None = None
+
+
+class SourceJobs:
+    """A prepared source episode: lifted, parsed, ready to plan and render job after job."""
+
+    def __init__(self, spec: SourceSpec) -> None:
+        self.spec, self.times = spec, StageTimes()
+        cfg = spec.config
+        t0 = time.perf_counter()
+        calibration = load_calibration(Path(spec.calibration)) if spec.calibration else None
+        self.episode = open_dataset(Path(spec.dataset), spec.from_format, calibration).episode(spec.index)
+        robot = robot_model(self.episode.robot.description, spec.urdf)
+        self.scene = SourceScene(self.episode, robot, cfg.camera).prepare(stride=cfg.prepare_stride)
+        t0 = self.times.add("lift", t0)
+        self.source = EditSource.from_scene(self.scene, cfg.editing)
+        t0 = self.times.add("parse", t0)
+        self.planner = Planner(self.source, robot, cfg.editing)
+        self.times.add("plan", t0)
+        c = cfg.completion
+        options = {"feather": c.feather, "inpaint_radius": c.inpaint_radius, "max_age": c.max_age}
+        self.completion = make_completion(spec.completion, **(options if spec.completion == "classical" else {}))
+        self.run = RunDir(Path(spec.run_root), spec.run_key)
+        self.pivots = {self.source.name(k): p.tolist() for k, p in self.source.pivots.items()}
+        self.table = cfg.editing.sampling.table or self.source.table
+        self._setup_reported = False
+
+    def _result(self, result: JobResult) -> JobResult:
+        result.pivots, result.table = self.pivots, self.table
+        if not self._setup_reported:  # this process's lift / parse time, once
+            result.seconds.update(self.times.seconds)
+            self._setup_reported = True
+        return result
+
+    def __call__(self, i: int) -> JobResult:
+        spec, times = self.spec, StageTimes()
+        t0 = time.perf_counter()
+        plan = self.planner.plan(spec.seed, spec.index, i)
+        t0 = times.add("plan", t0)
+        if isinstance(plan, PlanFailure):
+            return self._result(JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds))
+        ep_id = augmented_id(self.episode.episode_id, i)
+        episode, store = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
+                                     keep_control=i < spec.previews)
+        try:
+            t0 = time.perf_counter()
+            self.run.commit(episode)
+            t0 = times.add("write", t0)
+            if i < spec.previews:
+                write_preview(self.run.previews / f"{ep_id}.mp4", self.episode, self.scene.camera.name, plan, episode,
+                              store, self.episode.fps)
+                times.add("previews", t0)
+        finally:
+            store.close()
+        placement = {plan.object_names[j]: plan.initial_transforms[k].tolist() for j, k in enumerate(plan.object_ids)}
+        return self._result(JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds))
+
+
+_jobs: SourceJobs | None = None
+
+
+def _init(spec: SourceSpec) -> None:
+    global _jobs
+    single_threaded()
+    _jobs = SourceJobs(spec)
+
+
+def _run(i: int) -> JobResult:
+    assert _jobs is not None
+    return _jobs(i)
+
+
+def run_jobs(spec: SourceSpec, indices: list[int], workers: int = 1) -> Iterator[JobResult]:
+    """Each job's result, in index order."""
+    if not indices:
+        return
+    if workers <= 1 or len(indices) <= 1:
+        jobs = SourceJobs(spec)
+        for i in indices:
+            yield jobs(i)
+        return
+    ctx = mp.get_context("spawn")  # no forked copies of threaded libraries
+    with one_thread_per_worker(), ProcessPoolExecutor(min(workers, len(indices)), mp_context=ctx, initializer=_init,
+                                                      initargs=(spec,)) as pool:
+        yield from pool.map(_run, indices)
