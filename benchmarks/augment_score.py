@@ -5,7 +5,7 @@ Per task: `sim record` one source demo, `augment` it into N demos with the class
 (success rate) with `--render` (ground truth of the same episodes), and `score` both
 backends against that truth.
 
-    .venv/bin/python benchmarks/augment_score.py [--num 20] [--size 160x120] [--tasks pot_food,...]
+    .venv/bin/python benchmarks/augment_score.py [--num 20] [--size 160x120] [--workers 2] [--tasks pot_food,...]
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--size", default="160x120")
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     print("| task | augmented | sim success | backend | control PSNR / SSIM (known px) | completed PSNR / SSIM (holes) "
           "| hole px | augment s |")
@@ -47,7 +48,8 @@ def main() -> None:
             for backend in ("classical", "none"):
                 t0 = time.perf_counter()
                 cli("augment", str(src), "--out", str(root / backend), "--num", str(args.num), "--seed", str(args.seed),
-                    "--completion", backend, "--save-control", "--previews", "0", "--quiet")
+                    "--completion", backend, "--save-control", "--previews", "0", "--workers", str(args.workers),
+                    "--quiet")
                 runs[backend] = time.perf_counter() - t0
             truth, replay = root / "truth", root / "replay.json"
             cli("sim", "replay", str(root / "classical" / "dataset"), "--render", str(truth), "--out", str(replay),
