@@ -151,7 +151,9 @@ def test_plans_are_identical_for_one_or_two_workers_and_feed_the_projection(brid
                 assert x.tobytes() == y.tobytes(), f.name
             elif f.name == "initial_transforms":
                 assert all(x[k].tobytes() == y[k].tobytes() for k in x)
-            elif f.name != "camera":
+            elif f.name == "camera":
+                assert x.K.tobytes() == y.K.tobytes() and x.T_world_cam.tobytes() == y.T_world_cam.tobytes()
+            else:
                 assert x == y, f.name
     assert one[0].source_frames.tobytes() != one[1].source_frames.tobytes() or \
         one[0].states.tobytes() != one[1].states.tobytes()  # different augment indices differ

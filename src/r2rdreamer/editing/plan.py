@@ -68,7 +68,8 @@ class EditPlan:
                             {k: self.object_transforms[t, j] for j, k in enumerate(self.object_ids)})
 
     def actions(self, spec: ActionSpec) -> np.ndarray:
-        """Actions ``(T', D)`` in the source's layout (absolute EE pose actions)."""
+        """Actions ``(T', D)`` in the source's layout: absolute EE poses (the commands), or joint
+        targets (the next frame's joints) for a ``joint_position`` layout."""
         if spec.kind == "joint_position":
             # the command of frame t is where the arm is at t + 1
             q = np.concatenate([self.joint_positions[1:], self.joint_positions[-1:]])
