@@ -19,10 +19,14 @@ KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16
 
 
 class FrameStore:
-    """``num_frames`` frames of each camera and kind (rgb, depth, masks) at ``(width, height)``."""
+    """``num_frames`` frames of each camera and kind (rgb, depth, masks) at ``(width, height)``,
+    in a new folder under ``root`` (default: the system's temporary folder)."""
 
-    def __init__(self, cameras: list[str], num_frames: int, size: tuple[int, int], kinds=("rgb", "depth", "masks")) -> None:
-        self.dir = Path(tempfile.mkdtemp(prefix="r2rdreamer-frames-"))
+    def __init__(self, cameras: list[str], num_frames: int, size: tuple[int, int], kinds=("rgb", "depth", "masks"),
+                 root: Path | None = None) -> None:
+        if root is not None:
+            Path(root).mkdir(parents=True, exist_ok=True)
+        self.dir = Path(tempfile.mkdtemp(prefix="r2rdreamer-frames-", dir=root))
         w, h = size
         self.arrays: dict[tuple[str, str], np.ndarray] = {}
         for cam in cameras:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -42,21 +43,10 @@ class StageTimes:
         return now
 
 
-def _resize(frame: np.ndarray, size: tuple[int, int] | None, nearest: bool = False) -> np.ndarray:
-    if size is None or (frame.shape[1], frame.shape[0]) == tuple(size):
-        return frame
-    return cv2.resize(frame, tuple(size), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
-
-
-def scaled_intrinsics(K: np.ndarray, src_size: tuple[int, int], size: tuple[int, int] | None) -> np.ndarray:
-    """``K (3, 3)`` of an image resized from ``src_size`` to ``size`` (pixel centres kept)."""
-    if size is None:
-        return np.asarray(K, dtype=np.float64)
-    sx, sy = size[0] / src_size[0], size[1] / src_size[1]
-    out = np.asarray(K, dtype=np.float64).copy()
-    out[0, 0], out[0, 2] = K[0, 0] * sx, (K[0, 2] + 0.5) * sx - 0.5
-    out[1, 1], out[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
-    return out
+def _resized(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    if (image.shape[1], image.shape[0]) == tuple(size):
+        return image
+    return cv2.resize(image, tuple(size), interpolation=cv2.INTER_AREA)
 
 
 def sim_block(episode: Episode, plan: EditPlan) -> dict[str, Any] | None:
@@ -71,41 +61,47 @@ def sim_block(episode: Episode, plan: EditPlan) -> dict[str, Any] | None:
 
 
 def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, config: RunConfig,
-                times: StageTimes, episode_id: str, keep_control: bool = False) -> tuple[Episode, FrameStore]:
-    """The augmented episode of one plan. Its frames live in the returned store: close it once
-    the episode is written. ``keep_control`` keeps the control and hole streams in the store
-    (for previews) even when the episode does not include them."""
+                times: StageTimes, episode_id: str, keep_control: bool = False,
+                store_root: Path | None = None) -> tuple[Episode, FrameStore]:
+    """The augmented episode of one plan, rendered in the plan's camera at the output size.
+    Its frames live in the returned store (a folder under ``store_root``, default the system's
+    temporary folder): close it once the episode is written. ``keep_control`` keeps the control
+    and hole streams in the store (for previews) even when the episode does not include them."""
     ep = scene.episode
     cam_name = scene.camera.name
-    src_size = tuple(plan.camera.size)
-    size = tuple(config.output.size) if config.output.size is not None else src_size
+    camera = plan.camera.resized(config.output.size)  # rendered at the output size directly
     control_streams = [f"{cam_name}_control", f"{cam_name}_holes"]
     save = config.output.save_control or keep_control
-    store = FrameStore([cam_name] + (control_streams if save else []), plan.num_frames, size, kinds=("rgb",))
-    t0 = time.perf_counter()
-    video = ControlVideo(scene, plan.camera, config.projection)
-    env = video.background_layer
-    context = CompletionContext(ep.task, np.asarray(scene.camera.rgb[0]) if video.is_source_camera else None,
-                                None if env is None else env.rgb, None if env is None else env.hit)
-    t0 = times.add("project", t0)
+    store = FrameStore([cam_name] + (control_streams if save else []), plan.num_frames, camera.size, kinds=("rgb",),
+                       root=store_root)
+    try:
+        t0 = time.perf_counter()
+        video = ControlVideo(scene, camera, config.projection)
+        env = video.background_layer
+        reference = _resized(np.asarray(scene.camera.rgb[0]), camera.size) if video.is_source_camera else None
+        context = CompletionContext(ep.task, reference, None if env is None else env.rgb,
+                                    None if env is None else env.hit)
+        t0 = times.add("project", t0)
 
-    def controls():
-        nonlocal t0
-        for t, edit in enumerate(plan.frame_edits()):
-            frame = video.frame(edit)
-            t0 = times.add("project", t0)
-            if save:
-                store.put(t, f"{cam_name}_control", "rgb", _resize(frame.rgb, size))
-                holes = np.repeat((frame.unknown * 255).astype(np.uint8)[..., None], 3, axis=2)
-                store.put(t, f"{cam_name}_holes", "rgb", _resize(holes, size, nearest=True))
-            yield frame
+        def controls():
+            nonlocal t0
+            for t, edit in enumerate(plan.frame_edits()):
+                frame = video.frame(edit)
+                t0 = times.add("project", t0)
+                if save:
+                    store.put(t, f"{cam_name}_control", "rgb", frame.rgb)
+                    store.put(t, f"{cam_name}_holes", "rgb", np.repeat((frame.unknown * 255).astype(np.uint8)[..., None],
+                                                                         3, axis=2))
+                yield frame
 
-    for t, rgb in enumerate(completion.complete(controls(), context)):
-        store.put(t, cam_name, "rgb", _resize(rgb, size))
-        t0 = times.add("complete", t0)
-    K = scaled_intrinsics(plan.camera.K, src_size, size)
+        for t, rgb in enumerate(completion.complete(controls(), context)):
+            store.put(t, cam_name, "rgb", rgb)
+            t0 = times.add("complete", t0)
+    except BaseException:
+        store.close()
+        raise
     streams = [cam_name] + (control_streams if config.output.save_control else [])
-    cameras = {name: CameraStream(name, store.frames(name, "rgb"), K, plan.camera.T_world_cam) for name in streams}
+    cameras = {name: CameraStream(name, store.frames(name, "rgb"), camera.K, camera.T_world_cam) for name in streams}
     extra: dict[str, Any] = {"augment": {**plan.to_dict(), "config_hash": config.digest(), "tool_version": __version__,
                                          "completion": completion.name}}
     block = sim_block(ep, plan)

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from r2rdreamer.geometry.camera import depth_to_points, intrinsics_from_fovy, look_at, project, transform_points, unproject
+from r2rdreamer.geometry.camera import (depth_to_points, intrinsics_from_fovy, look_at, project, scaled_intrinsics,
+                                        transform_points, unproject)
 from r2rdreamer.geometry.se3 import check_transforms, interpolate, invert, matrix_from_rot6d, rot6d_from_matrix
 
 K = intrinsics_from_fovy(45.0, 64, 48)
@@ -17,6 +18,16 @@ def test_project_unproject_round_trip():
 def test_principal_point_is_the_image_centre_in_pixel_centre_coordinates():
     assert K[0, 2] == 31.5 and K[1, 2] == 23.5
     np.testing.assert_allclose(project(K, np.array([0.0, 0.0, 1.0])), [31.5, 23.5])
+
+
+def test_scaled_intrinsics_map_a_point_to_the_same_place_in_the_resized_image():
+    p = np.array([[0.1, -0.05, 1.3], [0.0, 0.0, 1.0]])
+    K2 = scaled_intrinsics(K, (64, 48), (40, 40))  # anisotropic, as a square policy image
+    uv, uv2 = project(K, p), project(K2, p)
+    # continuous image coordinates ((u + 0.5) / width) agree; the image centre stays the centre
+    np.testing.assert_allclose((uv2 + 0.5) / [40, 40], (uv + 0.5) / [64, 48], atol=1e-12)
+    assert K2[0, 2] == 19.5 and K2[1, 2] == 19.5
+    np.testing.assert_array_equal(scaled_intrinsics(K, (64, 48), (64, 48)), K)
 
 
 def test_depth_to_points_lifts_every_valid_pixel_in_the_world_frame():

@@ -64,6 +64,17 @@ def unproject(K: np.ndarray, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
     return np.stack([x, y, depth], axis=-1)
 
 
+def scaled_intrinsics(K: np.ndarray, src_size: tuple[int, int], size: tuple[int, int]) -> np.ndarray:
+    """``K (3, 3)`` of the image resized from ``src_size`` to ``size`` (``(width, height)``, px);
+    pixel centres map onto pixel centres."""
+    K = _check_K(K)
+    sx, sy = size[0] / src_size[0], size[1] / src_size[1]
+    out = K.astype(np.float64).copy()
+    out[0, 0], out[0, 2] = K[0, 0] * sx, (K[0, 2] + 0.5) * sx - 0.5
+    out[1, 1], out[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    return out
+
+
 @lru_cache(maxsize=8)
 def _rays(fx: float, fy: float, cx: float, cy: float, width: int, height: int) -> np.ndarray:
     """``(H, W, 2)`` normalised image coordinates ``((u - cx) / fx, (v - cy) / fy)``, cached."""

@@ -15,11 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from r2rdreamer.geometry.camera import transform_points
+import cv2
+
+from r2rdreamer.geometry.camera import scaled_intrinsics, transform_points
 from r2rdreamer.geometry.zbuffer import Splatted
 from r2rdreamer.projection.occlusion import backside_proxy
 from r2rdreamer.projection.render import (ENVIRONMENT, ControlFrame, EditedObject, ProjectionConfig, RobotPoints,
                                           project_frame, render_environment)
+from r2rdreamer.scene.lift import PointSet
 from r2rdreamer.scene.source import SourceFrame, SourceScene
 
 
@@ -31,6 +34,13 @@ class TargetCamera:
     K: np.ndarray
     T_world_cam: np.ndarray
     size: tuple[int, int]
+
+    def resized(self, size: tuple[int, int] | None) -> "TargetCamera":
+        """The same view at ``size = (width, height)`` px (the intrinsics scaled; None: unchanged).
+        Rendering at the output size directly costs what the output has, not what the source has."""
+        if size is None or tuple(size) == tuple(self.size):
+            return self
+        return TargetCamera(scaled_intrinsics(self.K, self.size, size), self.T_world_cam, (int(size[0]), int(size[1])))
 
 
 @dataclass(frozen=True)
@@ -60,8 +70,13 @@ def identity_edits(source: SourceScene) -> Iterator[FrameEdit]:
 
 def add_far_background(layer: Splatted, far: np.ndarray, far_rgb: np.ndarray) -> Splatted:
     """The environment layer with background pixels that have no depth (``far (H, W)``,
-    colours ``far_rgb (H, W, 3)``) filled in where no point landed, at depth ``inf`` so every
-    point in front wins them. Valid for the camera those pixels were seen from only."""
+    colours ``far_rgb (H, W, 3)``, resized to the layer's size when it differs) filled in where
+    no point landed, at depth ``inf`` so every point in front wins them. Valid for the view
+    those pixels were seen from only."""
+    h, w = layer.hit.shape
+    if far.shape != (h, w):
+        far = cv2.resize(far.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
+        far_rgb = cv2.resize(far_rgb, (w, h), interpolation=cv2.INTER_AREA)
     fill = far & ~layer.hit
     rgb, depth, label = layer.rgb.copy(), layer.depth.copy(), layer.label.copy()
     rgb[fill], depth[fill], label[fill] = far_rgb[fill], np.inf, ENVIRONMENT
@@ -105,12 +120,13 @@ class ControlVideo:
 
     @property
     def is_source_camera(self) -> bool:
-        """True when the target camera is the source camera (pixel-aligned with it)."""
+        """True when the target camera sees what the source camera saw at frame 0, at its own
+        resolution (the source view, possibly resized)."""
         cam, src = self.camera, self.source
-        return tuple(cam.size) == tuple(src.camera.image_size) and np.allclose(cam.K, src.K) and \
-            np.allclose(cam.T_world_cam, src.T_world_cam(0))
+        K = scaled_intrinsics(src.K, src.camera.image_size, cam.size)
+        return np.allclose(cam.K, K) and np.allclose(cam.T_world_cam, src.T_world_cam(0))
 
-    def environment(self, frame: SourceFrame) -> Splatted:
+    def environment(self, frame: SourceFrame | None) -> Splatted:
         """The environment layer of a frame: the fused background, or this frame's own."""
         if self._environment is not None:
             return self._environment
@@ -118,12 +134,12 @@ class ControlVideo:
         return render_environment(env.points, env.colors, self.camera.K, self.camera.T_world_cam,
                                   self.camera.size, self.config)
 
-    def objects(self, frame: SourceFrame, edit: FrameEdit) -> dict[int, EditedObject]:
-        """The frame's objects with their backside proxies (built before the edit, along the
-        source rays), moved by the edit's transforms."""
-        eye = self.source.T_world_cam(frame.t)[:3, 3]
+    def objects(self, t: int, lifted: dict[int, PointSet], edit: FrameEdit) -> dict[int, EditedObject]:
+        """The objects lifted at source frame ``t`` with their backside proxies (built before
+        the edit, along the source rays), moved by the edit's transforms."""
+        eye = self.source.T_world_cam(t)[:3, 3]
         out = {}
-        for k, obj in frame.lifted.objects.items():
+        for k, obj in lifted.items():
             proxy = backside_proxy(obj.points, eye, self.config.delta, self.config.camvis_radius,
                                    float(self.source.K[0, 0]))
             T = edit.object_transforms.get(k)
@@ -133,27 +149,34 @@ class ControlVideo:
                 out[k] = EditedObject(obj.points, obj.colors, proxy)
         return out
 
-    def robot(self, frame: SourceFrame, edit: FrameEdit) -> RobotPoints:
+    def unmoved(self, edit: FrameEdit) -> bool:
+        """True when the edit leaves the arm as the source had it at that frame."""
+        q, gripper = self.source.arm_state(edit.t)
+        return np.allclose(edit.joint_positions, q, atol=1e-9) and abs(edit.gripper - gripper) < 1e-9
+
+    def robot(self, edit: FrameEdit, frame: SourceFrame | None) -> RobotPoints:
         """The edited arm as points. Where the edit leaves the arm as the source had it, the
-        frame's own robot pixels (lifted); a moved arm is the model's camera-facing samples,
-        coloured from the source video by normal direction (``RobotAppearance``)."""
-        unmoved = np.allclose(edit.joint_positions, frame.joint_positions, atol=1e-9) and \
-            abs(edit.gripper - frame.gripper) < 1e-9
-        appearance = self.source.appearance
-        spacing = self.source.robot.sample_spacing
-        if unmoved:  # the arm as this frame's pixels show it
+        frame's own robot pixels (lifted; ``frame`` is then needed); a moved arm is the model's
+        camera-facing samples, coloured from the source video by normal direction
+        (``RobotAppearance``)."""
+        if frame is not None and self.unmoved(edit):  # the arm as this frame's pixels show it
             pixels = frame.lifted.robot
             return RobotPoints(pixels.points, pixels.colors, np.ones(len(pixels), bool))
         surface = self.source.robot.surface_points(edit.joint_positions, edit.gripper)
         keep = facing(surface.points, surface.normals, self.camera.T_world_cam[:3, 3])
-        colors = appearance.colors(surface.normals)[keep]
-        return RobotPoints(surface.points[keep], colors, appearance.seen[keep], spacing)
+        index = np.flatnonzero(keep)
+        colors = self.source.appearance.colors(surface.normals[index], index)
+        return RobotPoints(surface.points[keep], colors, self.source.appearance.seen[keep],
+                           self.source.robot.sample_spacing)
 
     def frame(self, edit: FrameEdit) -> ControlFrame:
-        """The control frame of one edit."""
-        src = self.source.frame(edit.t)
+        """The control frame of one edit. The source frame is lifted whole only when the edit
+        needs more than its objects (an unmoved arm, no fused background)."""
+        whole = self._environment is None or self.unmoved(edit)
+        src = self.source.frame(edit.t) if whole else None
+        lifted = src.lifted.objects if src is not None else self.source.objects(edit.t)
         cam = self.camera
-        return project_frame(self.objects(src, edit), self.robot(src, edit), self.environment(src), cam.K,
+        return project_frame(self.objects(edit.t, lifted, edit), self.robot(edit, src), self.environment(src), cam.K,
                              cam.T_world_cam, cam.size, self.config)
 
     def frames(self, edits: Iterable[FrameEdit]) -> Iterator[ControlFrame]:
