@@ -55,3 +55,33 @@ def test_robot_appearance_takes_the_observation_facing_the_same_way():
     assert app.colors(up)[0, 0] == 10 and app.colors(side)[0, 0] == 100
     assert app.colors(np.array([[-0.9, 0.0, 0.3]]))[0, 0] == 100  # nearest direction wins
     assert app.colors()[0, 0] == 55  # no direction given: the mean of all observations
+
+
+def test_cached_objects_equal_the_whole_frame_lift(sim_demo, tmp_path):
+    from r2rdreamer.scene.cache import ObjectCache
+
+    episode, panda = sim_demo
+    cache = ObjectCache(tmp_path)
+    source = SourceScene(episode, panda, cache=cache)
+    for t in (0, episode.num_frames // 2):
+        whole = source.frame(t).lifted.objects
+        for attempt in range(2):  # lifted, then read back from the cache
+            objects = source.objects(t)
+            assert sorted(objects) == sorted(whole) and whole
+            for k, s in whole.items():
+                np.testing.assert_allclose(objects[k].points, s.points, atol=1e-12)
+                np.testing.assert_array_equal(objects[k].colors, s.colors)
+                np.testing.assert_array_equal(objects[k].pixels, s.pixels)
+    assert len(list(cache.dir.iterdir())) == 2
+    cache.close()
+    assert not cache.dir.exists()
+
+
+def test_robot_appearance_colours_of_a_subset_equal_the_full_colours(sim_demo):
+    episode, panda = sim_demo
+    source = SourceScene(episode, panda).prepare(stride=6)
+    surface = panda.surface_points(episode.robot.joint_positions[10], 0.0)
+    full = source.appearance.colors(surface.normals)
+    index = np.arange(0, len(full), 7)
+    np.testing.assert_array_equal(source.appearance.colors(surface.normals[index], index), full[index])
+    np.testing.assert_array_equal(source.appearance.colors(None, index), source.appearance.colors()[index])

@@ -85,7 +85,7 @@ class EditSource:
 
         def object_points(t: int) -> dict[int, np.ndarray]:
             if t not in cache:
-                cache[t] = {k: _thin(p.points) for k, p in scene.frame(t).lifted.objects.items() if len(p)}
+                cache[t] = {k: _thin(p.points) for k, p in scene.objects(t).items() if len(p)}
             return cache[t]
 
         if config.segments is not None:

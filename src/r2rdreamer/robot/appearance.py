@@ -60,6 +60,7 @@ class RobotAppearance:
         n = len(self.material)
         self._sum = np.zeros((n, directions, 3), np.float32)
         self._count = np.zeros((n, directions), np.int32)
+        self._table: tuple[np.ndarray, np.ndarray] | None = None
 
     def _bins(self, normals_world: np.ndarray | None) -> np.ndarray:
         if normals_world is None or len(self.directions) == 1:
@@ -75,25 +76,39 @@ class RobotAppearance:
         bins = self._bins(normals_world)[rows]
         np.add.at(self._sum, (rows, bins), colors[rows].astype(np.float32))
         np.add.at(self._count, (rows, bins), 1)
+        self._table = None
 
     @property
     def seen(self) -> np.ndarray:
         """``bool (N,)``: samples some frame saw."""
         return self._count.sum(axis=1) > 0
 
-    def colors(self, normals_world: np.ndarray | None = None) -> np.ndarray:
+    def _means(self) -> tuple[np.ndarray, np.ndarray]:
+        """``uint8 (N, D, 3)`` mean colour per sample and direction bin and ``bool (N, D)``
+        where a bin has observations; kept until the next ``observe``."""
+        if self._table is None:
+            seen = self._count > 0
+            mean = self._sum / np.maximum(self._count, 1)[..., None]
+            self._table = (np.clip(np.rint(mean), 0, 255).astype(np.uint8), seen)
+        return self._table
+
+    def colors(self, normals_world: np.ndarray | None = None, index: np.ndarray | None = None) -> np.ndarray:
         """``uint8 (N, 3)`` sample colours for an arm whose samples now face ``normals_world
         (N, 3)``: the mean observation with the nearest normal direction (of all observations
-        when ``normals_world`` is None), else the material colour."""
-        out = self.material.copy()
-        seen = self.seen
+        when ``normals_world`` is None), else the material colour. With ``index (M,)`` only
+        those samples' colours, ``normals_world`` then being theirs ``(M, 3)``."""
+        rows = np.arange(len(self.material)) if index is None else np.asarray(index)
+        out = self.material[rows].copy()
         if normals_world is None:
-            total = self._sum[seen].sum(axis=1) / self._count[seen].sum(axis=1)[:, None]
-        else:
-            closeness = np.asarray(normals_world)[seen] @ self.directions.T
-            closeness[self._count[seen] == 0] = -np.inf
-            best = np.argmax(closeness, axis=1)
-            rows = np.flatnonzero(seen)
-            total = self._sum[rows, best] / self._count[rows, best][:, None]
-        out[seen] = np.clip(np.rint(total), 0, 255).astype(np.uint8)
+            count = self._count[rows].sum(axis=1)
+            seen = count > 0
+            total = self._sum[rows[seen]].sum(axis=1) / count[seen][:, None]
+            out[seen] = np.clip(np.rint(total), 0, 255).astype(np.uint8)
+            return out
+        table, valid = self._means()
+        valid = valid[rows]
+        seen = valid.any(axis=1)
+        closeness = np.where(valid, np.asarray(normals_world) @ self.directions.T, -np.inf)
+        best = np.argmax(closeness, axis=1)
+        out[seen] = table[rows[seen], best[seen]]
         return out

@@ -58,14 +58,39 @@ def lift_frame(rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray | None, K:
     h, w = depth.shape
     robot = np.zeros((h, w), bool) if robot is None else robot
     labels = np.zeros((h, w), np.int32) if labels is None else labels
-    flat_rgb = rgb.reshape(-1, 3)
+    objects = lift_objects(rgb, depth, labels, K, T_world_cam, robot)
+    return LiftedFrame(objects, _lift(rgb, depth, K, T_world_cam, (labels == 0) & ~robot), robot,
+                       _lift(rgb, depth, K, T_world_cam, robot))
 
-    def lift(mask: np.ndarray) -> PointSet:
-        points, pixels = depth_to_points(depth, K, T_world_cam, mask)
-        return PointSet(points, flat_rgb[pixels], pixels)
 
-    objects = {int(k): lift((labels == k) & ~robot) for k in np.unique(labels) if k != 0}
-    return LiftedFrame(objects, lift((labels == 0) & ~robot), robot, lift(robot))
+def _lift(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, mask: np.ndarray) -> PointSet:
+    points, pixels = depth_to_points(depth, K, T_world_cam, mask)
+    return PointSet(points, rgb.reshape(-1, 3)[pixels], pixels)
+
+
+def lift_objects(rgb: np.ndarray, depth: np.ndarray, labels: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
+                 robot: np.ndarray) -> dict[int, PointSet]:
+    """Object id -> its lifted pixels (world frame), robot pixels ``robot (H, W)`` excluded;
+    ``labels (H, W)`` object ids, 0 = none. Only the pixels inside the objects' bounding box
+    are unprojected."""
+    objects: dict[int, PointSet] = {}
+    rows, cols = np.flatnonzero(labels.any(axis=1)), np.flatnonzero(labels.any(axis=0))
+    if not len(rows):
+        return objects
+    v0, v1, u0, u1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    window, w = labels[v0:v1, u0:u1], depth.shape[1]
+    K_crop = np.asarray(K, dtype=np.float64).copy()
+    K_crop[0, 2] -= u0
+    K_crop[1, 2] -= v0
+    free = ~robot[v0:v1, u0:u1]
+    depth_crop, rgb_flat = depth[v0:v1, u0:u1], rgb.reshape(-1, 3)
+    for k in np.unique(window):
+        if k == 0:
+            continue
+        points, local = depth_to_points(depth_crop, K_crop, T_world_cam, (window == k) & free)
+        pixels = (local // (u1 - u0) + v0) * w + local % (u1 - u0) + u0
+        objects[int(k)] = PointSet(points, rgb_flat[pixels], pixels)
+    return objects
 
 
 class FusedEnvironment:

@@ -2,7 +2,9 @@
 
 ``SourceScene.prepare()`` reads every frame once (constant memory): it fuses the static
 background and learns the arm's colours. ``SourceScene.frame(t)`` then lifts frame ``t`` on
-demand. Nothing holds more than one frame, so memory does not grow with episode length.
+demand, and ``SourceScene.objects(t)`` its task objects alone (cached on disk when the scene
+has an ``ObjectCache``: what re-projecting a source many times needs). Nothing holds more than
+one frame, so memory does not grow with episode length.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from r2rdreamer.episode import Episode
 from r2rdreamer.errors import InputError
 from r2rdreamer.robot.appearance import RobotAppearance
 from r2rdreamer.robot.model import PosedSurface, RobotModel
-from r2rdreamer.scene.lift import FusedEnvironment, LiftedFrame, PointSet, lift_frame, robot_mask
+from r2rdreamer.scene.cache import ObjectCache
+from r2rdreamer.scene.lift import FusedEnvironment, LiftedFrame, PointSet, lift_frame, lift_objects, robot_mask
 
 
 @dataclass(frozen=True)
@@ -51,10 +54,11 @@ class SourceScene:
         robot: the arm's model (joint order of ``episode.robot``).
         fuse_environment: fill the background behind the arm and moving objects from other
             frames (static cameras only; ignored for a moving camera).
+        cache: where ``objects(t)`` keeps what it lifted (None: lift every time).
     """
 
     def __init__(self, episode: Episode, robot: RobotModel, camera: str | None = None,
-                 fuse_environment: bool = True) -> None:
+                 fuse_environment: bool = True, cache: ObjectCache | None = None) -> None:
         name = camera or next(iter(episode.cameras))
         if name not in episode.cameras:
             raise InputError(f"no camera {name!r} (have {sorted(episode.cameras)})", episode.episode_id)
@@ -69,6 +73,7 @@ class SourceScene:
         self.fused = FusedEnvironment(h, w) if fuse_environment and cam.is_static else None
         self.appearance = RobotAppearance(robot.samples.colors)
         self._background: PointSet | None = None
+        self.cache = cache
         self.prepared = False
 
     @property
@@ -86,10 +91,13 @@ class SourceScene:
         w, h = self.camera.image_size
         return self.camera.mask(t) if self.camera.masks is not None else np.zeros((h, w), np.uint16)
 
-    def _arm(self, t: int) -> tuple[np.ndarray, float, PosedSurface]:
-        q = self.episode.robot.joint_positions[t]
+    def arm_state(self, t: int) -> tuple[np.ndarray, float]:
+        """The source arm's joints ``(J,)`` and gripper state at frame ``t``."""
         g = self.episode.robot.gripper
-        gripper = float(g[t]) if g is not None else 0.0
+        return self.episode.robot.joint_positions[t], float(g[t]) if g is not None else 0.0
+
+    def _arm(self, t: int) -> tuple[np.ndarray, float, PosedSurface]:
+        q, gripper = self.arm_state(t)
         return q, gripper, self.robot.surface_points(q, gripper)
 
     def prepare(self, stride: int = 1) -> "SourceScene":
@@ -125,6 +133,22 @@ class SourceScene:
         robot = robot_mask(surface.points, depth, self.K, T)
         lifted = lift_frame(rgb, depth, labels, self.K, T, robot)
         return SourceFrame(t, rgb, depth, labels, lifted, surface, q, gripper)
+
+    def objects(self, t: int) -> dict[int, PointSet]:
+        """The task objects lifted at frame ``t`` (world frame; robot pixels excluded), the
+        same as ``frame(t).lifted.objects``; read from the cache when it holds them."""
+        if not 0 <= t < self.num_frames:
+            raise IndexError(f"frame {t} outside 0..{self.num_frames - 1}")
+        cached = self.cache.get(t) if self.cache is not None else None
+        if cached is not None:
+            return cached
+        rgb, depth, labels = self.camera.rgb[t], self.camera.depth[t], self._labels(t)
+        _, _, surface = self._arm(t)
+        T = self.T_world_cam(t)
+        objects = lift_objects(rgb, depth, labels, self.K, T, robot_mask(surface.points, depth, self.K, T))
+        if self.cache is not None:
+            self.cache.put(t, objects)
+        return objects
 
     def frames(self) -> Iterator[SourceFrame]:
         for t in range(self.num_frames):
