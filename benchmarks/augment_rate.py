@@ -41,7 +41,9 @@ def main() -> None:
             t0 = time.perf_counter()
             run = subprocess.run([sys.executable, "-c", MEASURED, "augment", str(src), "--out", str(out), "--num", str(n),
                                   "--size", args.out_size, "--workers", str(args.workers), "--previews", "0", "--quiet"],
-                                 check=True, capture_output=True, text=True)
+                                 capture_output=True, text=True)
+            if run.returncode != 0:
+                sys.exit(f"augment --num {n} failed ({run.returncode}):\n{run.stderr[-3000:]}")
             wall = time.perf_counter() - t0
             peak_mb = int(run.stdout.rsplit("MAXRSS", 1)[1]) / 1024
             report = json.loads((out / "augment_report.json").read_text())

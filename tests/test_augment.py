@@ -4,6 +4,11 @@ previews, the simulator's verdict, worker-count determinism, resuming, and refus
 import dataclasses
 import hashlib
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -92,13 +97,33 @@ def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, mo
     monkeypatch.setattr(RunDir, "commit", crash_after_first)
     args = ["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1", "--quiet"]
     assert main(args) == 130
-    assert not (out / "dataset").exists() and len(list((out / ".staging").glob("*.hdf5"))) == 1
+    assert not (out / "dataset").exists() and RunDir(out, {}).staged_ids() == ["e_aug0000"]
     monkeypatch.setattr(RunDir, "commit", commit)
     assert main(args) == 0
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000",
                                                                           "e_aug0001"]
     assert _hashes(out / "dataset") == _hashes(run / "dataset")
+
+
+def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
+    """SIGKILL the whole process group (main process and workers) once an episode is staged."""
+    out = tmp_path / "killed"
+    args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
+            "--seed", "1", "--previews", "1", "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not RunDir(out, {}).staged_ids() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    assert not (out / "dataset").exists()
+    assert subprocess.run(args, capture_output=True).returncode == 0
+    reader = open_dataset(out / "dataset")
+    assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
+    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+    assert not (out / ".staging").exists()
 
 
 def test_bad_inputs_exit_2_and_write_nothing(source, sim_demo, tmp_path, capsys):

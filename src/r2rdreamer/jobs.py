@@ -27,6 +27,7 @@ from r2rdreamer.pipeline import StageTimes, augmented_id, render_plan
 from r2rdreamer.previews import write_preview
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.runs import RunDir
+from r2rdreamer.scene.cache import ObjectCache
 from r2rdreamer.scene.source import SourceScene
 
 
@@ -69,7 +70,9 @@ class SourceJobs:
         calibration = load_calibration(Path(spec.calibration)) if spec.calibration else None
         self.episode = open_dataset(Path(spec.dataset), spec.from_format, calibration).episode(spec.index)
         robot = robot_model(self.episode.robot.description, spec.urdf)
-        self.scene = SourceScene(self.episode, robot, cfg.camera).prepare(stride=cfg.prepare_stride)
+        self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format)
+        self.cache = ObjectCache(self.run.scratch)
+        self.scene = SourceScene(self.episode, robot, cfg.camera, cache=self.cache).prepare(stride=cfg.prepare_stride)
         t0 = self.times.add("lift", t0)
         self.source = EditSource.from_scene(self.scene, cfg.editing)
         t0 = self.times.add("parse", t0)
@@ -78,7 +81,6 @@ class SourceJobs:
         c = cfg.completion
         options = {"feather": c.feather, "inpaint_radius": c.inpaint_radius, "max_age": c.max_age}
         self.completion = make_completion(spec.completion, **(options if spec.completion == "classical" else {}))
-        self.run = RunDir(Path(spec.run_root), spec.run_key)
         self.pivots = {self.source.name(k): p.tolist() for k, p in self.source.pivots.items()}
         self.table = cfg.editing.sampling.table or self.source.table
         self._setup_reported = False
@@ -99,7 +101,7 @@ class SourceJobs:
             return self._result(JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds))
         ep_id = augmented_id(self.episode.episode_id, i)
         episode, store = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
-                                     keep_control=i < spec.previews)
+                                     keep_control=i < spec.previews, store_root=self.run.scratch)
         try:
             t0 = time.perf_counter()
             self.run.commit(episode)
@@ -114,16 +116,27 @@ class SourceJobs:
         return self._result(JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds))
 
 
+    def close(self) -> None:
+        """Remove this process's scratch files (a worker's go with the run's staging)."""
+        self.cache.close()
+
+
 _jobs: SourceJobs | None = None
+_setup_error: BaseException | None = None
 
 
 def _init(spec: SourceSpec) -> None:
-    global _jobs
+    global _jobs, _setup_error
     single_threaded()
-    _jobs = SourceJobs(spec)
+    try:
+        _jobs = SourceJobs(spec)
+    except Exception as err:  # raised from _run, so it reaches the caller instead of breaking the pool
+        _setup_error = err
 
 
 def _run(i: int) -> JobResult:
+    if _setup_error is not None:
+        raise _setup_error
     assert _jobs is not None
     return _jobs(i)
 
@@ -134,8 +147,11 @@ def run_jobs(spec: SourceSpec, indices: list[int], workers: int = 1) -> Iterator
         return
     if workers <= 1 or len(indices) <= 1:
         jobs = SourceJobs(spec)
-        for i in indices:
-            yield jobs(i)
+        try:
+            for i in indices:
+                yield jobs(i)
+        finally:
+            jobs.close()
         return
     ctx = mp.get_context("spawn")  # no forked copies of threaded libraries
     with one_thread_per_worker(), ProcessPoolExecutor(min(workers, len(indices)), mp_context=ctx, initializer=_init,

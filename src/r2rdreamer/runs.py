@@ -6,7 +6,8 @@ Layout of ``DIR``::
     DIR/previews/             <episode>.mp4 side-by-side previews, placements.png
     DIR/augment_report.json   requested / produced / attempts / rejections / seconds per stage
     DIR/.staging/             while running: run.json (what the run is) + one committed file per
-                              finished augmented episode
+                              finished augmented episode; scratch/ holds each process's lifted-object
+                              cache and frame buffers (removed on resume and at the end)
 
 Each augmented episode is committed whole to ``.staging`` (written to a temporary name, then
 renamed), so an interrupted run leaves only complete episodes there, and no dataset at all.
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Iterator
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,16 +29,19 @@ from r2rdreamer.episode import Episode
 from r2rdreamer.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.io.base import atomic_output
+from r2rdreamer.io.lerobot_merge import merge_lerobot
 
 RUN_FILE = "run.json"
 
 
 class RunDir:
-    """``DIR`` of one augment run, identified by ``key`` (the arguments that define its output)."""
+    """``DIR`` of one augment run, identified by ``key`` (the arguments that define its output),
+    writing a dataset in ``fmt`` (``lerobot`` or ``hdf5``)."""
 
-    def __init__(self, root: Path, key: dict[str, Any]) -> None:
-        self.root, self.key = Path(root), json.loads(json.dumps(key, default=str))
+    def __init__(self, root: Path, key: dict[str, Any], fmt: str = "lerobot") -> None:
+        self.root, self.key, self.fmt = Path(root), json.loads(json.dumps(key, default=str)), fmt
         self.staging = self.root / ".staging"
+        self.scratch = self.staging / "scratch"  # per-process caches and frame buffers
         self.dataset = self.root / "dataset"
         self.previews = self.root / "previews"
         self.report = self.root / "augment_report.json"
@@ -51,6 +55,9 @@ class RunDir:
             if json.loads(run_file.read_text()) != self.key:
                 raise InputError("holds an unfinished augment run with other arguments (source, seed, number or "
                                  "config); use another --out or delete it", str(self.root))
+            shutil.rmtree(self.scratch, ignore_errors=True)  # left by a killed run
+            for partial in self.staging.glob(".*.partial-*"):  # an episode a killed worker was writing
+                shutil.rmtree(partial, ignore_errors=True) if partial.is_dir() else partial.unlink(missing_ok=True)
             return True
         if self.report.is_file() and self.dataset.exists():
             if json.loads(self.report.read_text()).get("run") != self.key:
@@ -66,24 +73,37 @@ class RunDir:
         return True
 
     def _staged_path(self, episode_id: str) -> Path:
-        return self.staging / f"{episode_id}.hdf5"
+        # a LeRobot run stages 1-episode LeRobot datasets: encoded by the worker that rendered
+        # them, merged at the end without re-encoding
+        return self.staging / (episode_id if self.fmt == "lerobot" else f"{episode_id}.hdf5")
 
     def staged(self, episode_id: str) -> bool:
-        return self._staged_path(episode_id).is_file()
+        return self._staged_path(episode_id).exists()
+
+    def staged_ids(self) -> list[str]:
+        """The episodes committed to staging so far, sorted."""
+        if not self.staging.is_dir():
+            return []
+        names = [p.name for p in self.staging.iterdir() if not p.name.startswith(".") and p != self.scratch
+                 and p.name != RUN_FILE]
+        return sorted(n.removesuffix(".hdf5") for n in names)
 
     def commit(self, episode: Episode) -> None:
         """Write one augmented episode to staging, whole or not at all."""
-        write_dataset(iter([episode]), self._staged_path(episode.episode_id), "hdf5", overwrite=True)
+        write_dataset(iter([episode]), self._staged_path(episode.episode_id), self.fmt, overwrite=True)
 
-    def staged_episodes(self, episode_ids: list[str]) -> Iterator[Episode]:
-        for ep_id in episode_ids:
-            yield open_dataset(self._staged_path(ep_id), "hdf5").episode(0)
-
-    def finish(self, episode_ids: list[str], fmt: str, report: dict[str, Any]) -> int:
-        """Assemble the dataset from the staged episodes (in order), write the report, and
-        remove staging."""
-        n = write_dataset(self.staged_episodes(episode_ids), self.dataset, fmt, overwrite=True) if episode_ids else 0
+    def finish(self, episode_ids: list[str], report: dict[str, Any]) -> int:
+        """Assemble the dataset from the staged episodes (in order), write the report (its
+        ``seconds`` gain ``assemble``), and remove staging."""
+        t0 = time.perf_counter()
+        n = 0
+        if episode_ids and self.fmt == "lerobot":
+            n = merge_lerobot([self._staged_path(e) for e in episode_ids], self.dataset, overwrite=True)
+        elif episode_ids:
+            episodes = (open_dataset(self._staged_path(e), "hdf5").episode(0) for e in episode_ids)
+            n = write_dataset(episodes, self.dataset, self.fmt, overwrite=True)
+        seconds = {**report.get("seconds", {}), "assemble": time.perf_counter() - t0}
         with atomic_output(self.report, overwrite=True) as tmp:
-            tmp.write_text(json.dumps({**report, "run": self.key}, indent=1))
+            tmp.write_text(json.dumps({**report, "seconds": seconds, "run": self.key}, indent=1))
         shutil.rmtree(self.staging, ignore_errors=True)
         return n

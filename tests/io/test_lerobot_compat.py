@@ -61,3 +61,25 @@ def test_dataset_without_sidecar_reads_with_calibration_file(written, episodes, 
     np.testing.assert_allclose(front.K, cam.K)
     np.testing.assert_allclose(ep.robot.gripper, episodes[0].robot.gripper)
     assert ep.action_spec.kind == "ee_pose_absolute" and ep.object_names[1] == "red_cube"
+
+
+def test_datasets_written_apart_merge_into_one_without_reencoding(episodes, tmp_path):
+    from r2rdreamer.io import write_dataset
+    from r2rdreamer.io.lerobot_merge import merge_lerobot
+
+    parts = []
+    for ep in episodes:
+        parts.append(tmp_path / ep.episode_id)
+        write_dataset(iter([ep]), parts[-1], "lerobot")
+    assert merge_lerobot(parts, tmp_path / "merged") == len(episodes)
+    ds = LeRobotDataset("local/merged", root=tmp_path / "merged", video_backend="pyav", depth_output_unit="m")
+    assert ds.num_episodes == len(episodes) and len(ds) == sum(e.num_frames for e in episodes)
+    merged = open_dataset(tmp_path / "merged")
+    for i, ep in enumerate(episodes):
+        got, alone = merged.episode(i), open_dataset(parts[i]).episode(0)
+        assert got.episode_id == ep.episode_id and got.provenance == alone.provenance
+        t = ep.num_frames - 1
+        np.testing.assert_array_equal(got.cameras["front"].rgb[t], alone.cameras["front"].rgb[t])  # stream copied
+        np.testing.assert_array_equal(got.cameras["front"].depth[t], alone.cameras["front"].depth[t])
+        np.testing.assert_array_equal(got.cameras["front"].mask(t), alone.cameras["front"].mask(t))
+        np.testing.assert_allclose(got.actions, ep.actions, atol=1e-6)

@@ -81,7 +81,7 @@ def run_augment(args: argparse.Namespace) -> int:
         check_source(reader.episode(i), config, f"{args.src}: episode {i}")
     key = {"source": str(args.src.resolve()), "episodes": indices, "num": args.num, "seed": args.seed,
            "completion": args.completion, "config": config.digest(), "tool_version": __version__}
-    run = RunDir(args.out, key)
+    run = RunDir(args.out, key, config.output.format)
     if not run.open():
         print(f"{args.out} already holds this run's output ({run.dataset})")
         return 0
@@ -119,7 +119,7 @@ def run_augment(args: argparse.Namespace) -> int:
         "seconds": dict(seconds), "workers": args.workers, "format": config.output.format, "completion": args.completion,
         "config": config.digest(), "episodes": produced_ids,
     }
-    n = run.finish(produced_ids, config.output.format, report)
+    n = run.finish(produced_ids, report)
     print(f"wrote {n} augmented episodes ({report['requested']} requested, {report['attempts']} candidates) to "
           f"{run.dataset} in {time.perf_counter() - t_start:.0f} s; previews in {run.previews}; report {run.report}")
     return 0
