@@ -1,11 +1,13 @@
 """Augmented demos per hour and seconds per stage (the figure the README quotes), and peak
-memory for a smaller and a larger number of augmented demos (it must not grow with N).
+memory for a smaller and a larger number of augmented demos (it must not grow with N). Each
+worker prepares the source once (lift, parse: ~15 s), so the rate grows with N toward the
+per-demo cost; the larger N is the rate at scale.
 
 Records one pot_food source demo (front camera, `--size`, about 150 frames), then runs
 `augment --num N` (classical completion, `--out-size` output, `--workers`) in a fresh process
 for each N, timing it and reading its peak RSS.
 
-    .venv/bin/python benchmarks/augment_rate.py [--nums 4,12] [--size 640x480] [--out-size 256x256] [--workers 2]
+    .venv/bin/python benchmarks/augment_rate.py [--nums 4,48] [--size 640x480] [--out-size 256x256] [--workers 2]
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ MEASURED = ("import resource, sys\nfrom r2rdreamer.cli import main\nrc = main(sy
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--nums", default="4,12")
+    ap.add_argument("--nums", default="4,48")
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--out-size", default="256x256")
     ap.add_argument("--workers", type=int, default=2)

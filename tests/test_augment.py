@@ -104,6 +104,28 @@ def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, mo
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000",
                                                                           "e_aug0001"]
     assert _hashes(out / "dataset") == _hashes(run / "dataset")
+    # the report and the placement map count the jobs the interrupted invocation finished too
+    assert _counts(out) == _counts(run)
+    assert (out / "previews" / "placements_e.png").read_bytes() == (run / "previews" / "placements_e.png").read_bytes()
+
+
+def _counts(run: Path) -> dict:
+    report = json.loads((run / "augment_report.json").read_text())
+    return {k: report[k] for k in ("requested", "produced", "attempts", "rejections", "failed_plans", "episodes")}
+
+
+def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_path, capsys):
+    cfg = tmp_path / "far.yaml"  # every candidate 1.5 m away: nothing is feasible
+    cfg.write_text("editing:\n  sampling:\n    attempts: 2\n    objects:\n      default: {x: [1.5, 1.6]}\n")
+    out = tmp_path / "none"
+    args = ["augment", str(source), "--out", str(out), "--num", "1", "--config", str(cfg), "--quiet"]
+    for _ in range(2):  # the finished run, asked again, says the same
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert "no feasible plan in 2 candidates" in err and len(err.splitlines()) == 1, err
+        report = json.loads((out / "augment_report.json").read_text())
+        assert report["produced"] == 0 and report["failed_plans"]["e"][0]["attempts"] == 2
+        assert not (out / "dataset").exists() and not (out / ".staging").exists()
 
 
 def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):

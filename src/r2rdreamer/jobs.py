@@ -1,13 +1,15 @@
 """One source episode's augmentation as independent jobs, in this process or in worker processes.
 
 Job ``i`` plans co-edit ``(seed, source_index, i)``, renders it, commits the episode to the run's
-staging and (for the first few) writes its preview. A job depends on its indices alone, so the
+staging, (for the first few) writes its preview, and records its result (attempts,
+rejections, placement) next to it: a job with a record is done, also across a resume. A job depends on its indices alone, so the
 staged files are identical for any number of workers. Each worker opens the dataset and
 prepares the source itself (the ``SourceSpec`` travels, not the frames).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import time
 from collections import Counter
@@ -58,6 +60,17 @@ class JobResult:
     seconds: Counter = field(default_factory=Counter)
     pivots: dict[str, list] = field(default_factory=dict)  # object name -> source centre (placement map)
     table: tuple[float, float, float, float] | None = None
+    source: str = ""  # the source episode id (set by the caller)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "seconds": dict(self.seconds),
+                "table": None if self.table is None else list(self.table)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "JobResult":
+        table = data.get("table")
+        return cls(**{**data, "seconds": Counter(data.get("seconds", {})),
+                      "table": None if table is None else tuple(table)})
 
 
 class SourceJobs:
@@ -85,11 +98,14 @@ class SourceJobs:
         self.table = cfg.editing.sampling.table or self.source.table
         self._setup_reported = False
 
-    def _result(self, result: JobResult) -> JobResult:
+    def _record(self, job_id: str, result: JobResult) -> JobResult:
+        """Complete the result and record it in the run (after the episode's commit: a job
+        with a record is done)."""
         result.pivots, result.table = self.pivots, self.table
         if not self._setup_reported:  # this process's lift / parse time, once
             result.seconds.update(self.times.seconds)
             self._setup_reported = True
+        self.run.record(job_id, result.to_dict())
         return result
 
     def __call__(self, i: int) -> JobResult:
@@ -97,9 +113,9 @@ class SourceJobs:
         t0 = time.perf_counter()
         plan = self.planner.plan(spec.seed, spec.index, i)
         t0 = times.add("plan", t0)
-        if isinstance(plan, PlanFailure):
-            return self._result(JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds))
         ep_id = augmented_id(self.episode.episode_id, i)
+        if isinstance(plan, PlanFailure):
+            return self._record(ep_id, JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds))
         episode, store = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
                                      keep_control=i < spec.previews, store_root=self.run.scratch)
         try:
@@ -113,7 +129,7 @@ class SourceJobs:
         finally:
             store.close()
         placement = {plan.object_names[j]: plan.initial_transforms[k].tolist() for j, k in enumerate(plan.object_ids)}
-        return self._result(JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds))
+        return self._record(ep_id, JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds))
 
 
     def close(self) -> None:

@@ -6,8 +6,10 @@ Layout of ``DIR``::
     DIR/previews/             <episode>.mp4 side-by-side previews, placements.png
     DIR/augment_report.json   requested / produced / attempts / rejections / seconds per stage
     DIR/.staging/             while running: run.json (what the run is) + one committed file per
-                              finished augmented episode; scratch/ holds each process's lifted-object
-                              cache and frame buffers (removed on resume and at the end)
+                              finished augmented episode, jobs/<episode>.json per finished job
+                              (its attempts, rejections, placement); scratch/ holds each
+                              process's lifted-object cache and frame buffers (removed on resume
+                              and at the end)
 
 Each augmented episode is committed whole to ``.staging`` (written to a temporary name, then
 renamed), so an interrupted run leaves only complete episodes there, and no dataset at all.
@@ -20,6 +22,7 @@ is refused rather than mixed.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -56,11 +59,11 @@ class RunDir:
                 raise InputError("holds an unfinished augment run with other arguments (source, seed, number or "
                                  "config); use another --out or delete it", str(self.root))
             shutil.rmtree(self.scratch, ignore_errors=True)  # left by a killed run
-            for partial in self.staging.glob(".*.partial-*"):  # an episode a killed worker was writing
+            for partial in list(self.staging.rglob(".*.partial-*")):  # what a killed worker was writing
                 shutil.rmtree(partial, ignore_errors=True) if partial.is_dir() else partial.unlink(missing_ok=True)
             return True
-        if self.report.is_file() and self.dataset.exists():
-            if json.loads(self.report.read_text()).get("run") != self.key:
+        if self.report.is_file() and (self.dataset.exists() or self.finished_report().get("produced") == 0):
+            if self.finished_report().get("run") != self.key:
                 raise InputError("holds the output of an augment run with other arguments; use another --out or "
                                  "delete it", str(self.root))
             return False
@@ -72,20 +75,34 @@ class RunDir:
         tmp.replace(run_file)
         return True
 
+    def finished_report(self) -> dict[str, Any]:
+        """The report of the finished run at ``DIR`` ({} when there is none)."""
+        return json.loads(self.report.read_text()) if self.report.is_file() else {}
+
     def _staged_path(self, episode_id: str) -> Path:
         # a LeRobot run stages 1-episode LeRobot datasets: encoded by the worker that rendered
         # them, merged at the end without re-encoding
         return self.staging / (episode_id if self.fmt == "lerobot" else f"{episode_id}.hdf5")
 
-    def staged(self, episode_id: str) -> bool:
-        return self._staged_path(episode_id).exists()
+    def record(self, job_id: str, result: dict[str, Any]) -> None:
+        """Record a finished job's result (written whole)."""
+        path = self.staging / "jobs" / f"{job_id}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+        tmp.write_text(json.dumps(result))
+        tmp.replace(path)
+
+    def recorded(self, job_id: str) -> dict[str, Any] | None:
+        """A finished job's result, or None when the job has not finished."""
+        path = self.staging / "jobs" / f"{job_id}.json"
+        return json.loads(path.read_text()) if path.is_file() else None
 
     def staged_ids(self) -> list[str]:
         """The episodes committed to staging so far, sorted."""
         if not self.staging.is_dir():
             return []
-        names = [p.name for p in self.staging.iterdir() if not p.name.startswith(".") and p != self.scratch
-                 and p.name != RUN_FILE]
+        names = [p.name for p in self.staging.iterdir() if not p.name.startswith(".")
+                 and p.name not in (RUN_FILE, "jobs", self.scratch.name)]
         return sorted(n.removesuffix(".hdf5") for n in names)
 
     def commit(self, episode: Episode) -> None:

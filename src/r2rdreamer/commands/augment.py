@@ -19,7 +19,7 @@ from r2rdreamer.completion.base import make_completion
 from r2rdreamer.config import RunConfig, dump_run_config, load_run_config
 from r2rdreamer.editing.sampling import REASONS
 from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.jobs import SourceSpec, run_jobs
+from r2rdreamer.jobs import JobResult, SourceSpec, run_jobs
 from r2rdreamer.pipeline import augmented_id, check_source
 from r2rdreamer.previews import placement_map
 from r2rdreamer.runs import RunDir
@@ -83,43 +83,62 @@ def run_augment(args: argparse.Namespace) -> int:
            "completion": args.completion, "config": config.digest(), "tool_version": __version__}
     run = RunDir(args.out, key, config.output.format)
     if not run.open():
+        _check_produced(run.finished_report(), run)
         print(f"{args.out} already holds this run's output ({run.dataset})")
         return 0
     quiet = args.quiet or not sys.stderr.isatty()
-    seconds, rejections, failed, produced_ids, attempts = Counter(), Counter(), {}, [], 0
     t_start = time.perf_counter()
+    results: list[JobResult] = []
+    attempts = 0
     with tqdm(total=len(indices) * args.num, unit="demo", disable=quiet, file=sys.stderr) as bar:
         for index in indices:
             ep_id = reader.episode(index).episode_id
-            todo = [i for i in range(args.num) if not run.staged(augmented_id(ep_id, i))]
+            todo = [i for i in range(args.num) if run.recorded(augmented_id(ep_id, i)) is None]
             bar.update(args.num - len(todo))
             spec = SourceSpec(str(args.src), args.from_format, str(args.calibration) if args.calibration else None,
                               index, str(args.urdf) if args.urdf else None, config, args.completion, args.seed,
-                              str(args.out), run.key, max(0, config.output.previews - len(produced_ids)))
-            placements, pivots, table = [], {}, None
+                              str(args.out), run.key,
+                              max(0, config.output.previews - sum(r.episode_id is not None for r in results)))
             with input_context(f"{args.src}: episode {ep_id}"):
                 for r in run_jobs(spec, todo, args.workers):
                     attempts += r.attempts
-                    rejections.update(r.rejections)
-                    seconds.update(r.seconds)
-                    pivots, table = r.pivots, r.table
-                    if r.episode_id is None:
-                        failed.setdefault(ep_id, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
-                                                            "rejections": r.rejections})
-                    else:
-                        placements.append(r.placement)
                     bar.update(1)
                     bar.set_postfix(attempts=attempts)
+            # every job of this source: this invocation's and those an interrupted one finished
+            done = [JobResult.from_dict(run.recorded(augmented_id(ep_id, i))) for i in range(args.num)]
+            placements = [r.placement for r in done if r.episode_id is not None]
             if placements:
-                placement_map(run.previews / f"placements_{ep_id}.png", pivots, placements, table)
-            produced_ids += [augmented_id(ep_id, i) for i in range(args.num) if run.staged(augmented_id(ep_id, i))]
-    report = {
-        "requested": args.num * len(indices), "produced": len(produced_ids), "attempts": attempts,
-        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "failed_plans": failed,
-        "seconds": dict(seconds), "workers": args.workers, "format": config.output.format, "completion": args.completion,
-        "config": config.digest(), "episodes": produced_ids,
-    }
-    n = run.finish(produced_ids, report)
+                placement_map(run.previews / f"placements_{ep_id}.png", done[0].pivots, placements, done[0].table)
+            results += [dataclasses.replace(r, source=ep_id) for r in done]
+    report = _report(args, config, results)
+    n = run.finish(report["episodes"], report)
+    _check_produced(report, run)
     print(f"wrote {n} augmented episodes ({report['requested']} requested, {report['attempts']} candidates) to "
           f"{run.dataset} in {time.perf_counter() - t_start:.0f} s; previews in {run.previews}; report {run.report}")
     return 0
+
+
+def _report(args: argparse.Namespace, config: RunConfig, results: list[JobResult]) -> dict:
+    """The run summary over every job (``results`` in source, augment-index order)."""
+    seconds, rejections, failed = Counter(), Counter(), {}
+    for r in results:
+        seconds.update(r.seconds)
+        rejections.update(r.rejections)
+        if r.episode_id is None:
+            failed.setdefault(r.source, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
+                                                   "rejections": r.rejections})
+    produced = [r.episode_id for r in results if r.episode_id is not None]
+    return {
+        "requested": len(results), "produced": len(produced), "attempts": sum(r.attempts for r in results),
+        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "failed_plans": failed,
+        "seconds": dict(seconds), "workers": args.workers, "format": config.output.format, "completion": args.completion,
+        "config": config.digest(), "episodes": produced,
+    }
+
+
+def _check_produced(report: dict, run: RunDir) -> None:
+    """A run that produced nothing is refused (exit 2), its report kept for the diagnosis."""
+    if report.get("produced") == 0:
+        counts = ", ".join(f"{k} {v}" for k, v in report.get("rejections", {}).items()) or "none"
+        raise InputError(f"no feasible plan in {report.get('attempts', 0)} candidates (rejections: {counts}); widen or "
+                         f"loosen editing.sampling, see {run.report}", str(run.root))
