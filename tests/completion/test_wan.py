@@ -1,0 +1,94 @@
+"""The learned completion model's parts on the tiny preset (random weights, CPU, seconds):
+latent-resolution masks, codecs, the zero-initialised control branch, the loss."""
+
+import pytest
+import torch
+
+from r2rdreamer.completion.wan.latents import PixelCodec, WanVAECodec, latent_mask
+from r2rdreamer.completion.wan.loss import loss_weights, noised, weighted_flow_matching
+from r2rdreamer.completion.wan.model import (PRESETS, ControlledWan, HashedPrompt, build_transformer,
+                                             expand_patch_embedding)
+
+
+def test_latent_mask_takes_frame_zero_alone_then_temporal_groups_and_pools_space():
+    holes = torch.zeros(1, 9, 4, 4)
+    holes[0, 0, :2, :2] = 1  # frame 0: the whole top-left 2x2 block
+    holes[0, 1:5, 0, 0] = 1  # frames 1-4: one pixel of the top-left block in each
+    holes[0, 8] = 1  # frame 8 (group 2 = frames 5..8): a whole frame
+    q = latent_mask(holes, temporal=4, spatial=2)
+    assert q.shape == (1, 1, 3, 2, 2)
+    torch.testing.assert_close(q[0, 0, 0], torch.tensor([[1.0, 0.0], [0.0, 0.0]]))
+    torch.testing.assert_close(q[0, 0, 1], torch.tensor([[0.25, 0.0], [0.0, 0.0]]))
+    torch.testing.assert_close(q[0, 0, 2], torch.full((2, 2), 0.25))
+    with pytest.raises(ValueError, match="1 \\+ 4 k frames"):
+        latent_mask(torch.zeros(1, 8, 4, 4), 4, 2)
+
+
+def test_pixel_codec_is_exact_and_wan_vae_codec_has_wans_shapes():
+    video = torch.rand(2, 3, 5, 16, 24) * 2 - 1
+    codec = PixelCodec(4)
+    z = codec.encode(video)
+    assert z.shape == (2, 48, 5, 4, 6)
+    torch.testing.assert_close(codec.decode(z), video)
+    from diffusers import AutoencoderKLWan
+
+    torch.manual_seed(0)
+    vae = WanVAECodec(AutoencoderKLWan(**PRESETS["tiny"].vae).eval())
+    with torch.no_grad():
+        z = vae.encode(torch.rand(1, 3, 9, 32, 32) * 2 - 1)
+        assert z.shape == (1, 16, 3, 4, 4)  # 1 + 8 / 4 latent frames, 32 / 8 pixels
+        assert vae.decode(z).shape == (1, 3, 9, 32, 32)
+
+
+def _tiny_inputs(seed=0, channels=16):
+    g = torch.Generator().manual_seed(seed)
+    shape = (2, channels, 3, 4, 4)
+    return (torch.randn(shape, generator=g), torch.randn(shape, generator=g), torch.rand(2, 1, 3, 4, 4, generator=g),
+            torch.rand(2, generator=g), torch.randn(2, 6, 32, generator=g))
+
+
+def test_expanding_a_pretrained_patch_embedding_keeps_its_output():
+    from diffusers import WanTransformer3DModel
+
+    torch.manual_seed(0)
+    cfg = dict(PRESETS["tiny"].transformer, in_channels=16, out_channels=16)
+    base = WanTransformer3DModel(**cfg).eval()
+    x, control, q, tau, text = _tiny_inputs()
+    timestep = (1 - tau) * 1000
+    with torch.no_grad():
+        before = base(x, timestep=timestep, encoder_hidden_states=text, return_dict=False)[0]
+        model = ControlledWan(expand_patch_embedding(base, 33), 16, mask_channel=True).eval()
+        after = -model.velocity(x, control, q, tau, text)  # Wan's own sign
+    torch.testing.assert_close(after, before, rtol=0, atol=1e-6)
+    assert model.transformer.config.in_channels == 33
+    with pytest.raises(ValueError, match="control branch needs 33"):
+        ControlledWan(WanTransformer3DModel(**cfg), 16)
+
+
+def test_forward_and_backward_reach_the_control_branch():
+    torch.manual_seed(0)
+    model = ControlledWan(build_transformer(PRESETS["tiny"], 16), 16)
+    prompt = HashedPrompt(32, tokens=6)
+    x1, control, q, tau, _ = _tiny_inputs(1)
+    x0, x_tau = noised(x1, tau, torch.Generator().manual_seed(2))
+    reference = x1[:, :, :1]
+    v = model.velocity(x_tau, control, q, tau, prompt(["put the onion in the pot", "hang the cup"]), reference)
+    assert v.shape == x1.shape
+    valid = torch.ones(2, 1, 3, 1, 1)
+    valid[:, :, 0] = 0  # the reference frame is given
+    loss = weighted_flow_matching(v, x0, x1, q, lam=2.0, valid=valid)
+    loss.backward()
+    grad = model.transformer.patch_embedding.weight.grad
+    assert torch.isfinite(loss) and grad[:, 16:32].abs().sum() > 0 and grad[:, 32].abs().sum() > 0
+    assert prompt.embed.weight.grad is not None
+
+
+def test_loss_weighting_matches_a_hand_computed_case():
+    torch.testing.assert_close(loss_weights(torch.tensor([0.0, 0.5, 1.0]), 3.0), torch.tensor([4.0, 2.5, 1.0]))
+    x0 = torch.zeros(1, 1, 1, 1, 2)
+    x1 = torch.ones(1, 1, 1, 1, 2)  # target velocity 1 everywhere
+    v = torch.tensor([[[[[3.0, 0.0]]]]])  # residuals 2 and -1
+    q = torch.tensor([[[[[0.0, 1.0]]]]])  # the first cell is given (weight 1 + 2), the second a hole
+    # ((3 * 2)^2 + (1 * -1)^2) / 2
+    torch.testing.assert_close(weighted_flow_matching(v, x0, x1, q, lam=2.0), torch.tensor(18.5))
+    torch.testing.assert_close(weighted_flow_matching(v, x0, x1, q, lam=0.0), torch.tensor(2.5))
