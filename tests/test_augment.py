@@ -253,3 +253,23 @@ def test_config_dump_loads_back_as_the_defaults(tmp_path, capsys):
     path = tmp_path / "run.yaml"
     path.write_text(text)
     assert load_run_config(path) == RunConfig()
+
+
+def test_augment_runs_the_learned_backend_from_a_checkpoint(source, tmp_path, capsys):
+    from r2rdreamer.completion.wan.checkpoint import build, save
+
+    save(build("small-cpu", overrides={"num_layers": 1, "num_attention_heads": 2, "attention_head_dim": 16,
+                                       "ffn_dim": 32}), tmp_path / "ckpt")  # random weights: the path, not quality
+    cfg = tmp_path / "wan.yaml"
+    cfg.write_text("completion:\n  wan:\n    steps: 1\n")
+    out = tmp_path / "wan"
+    args = ["augment", str(source), "--out", str(out), "--num", "1", "--seed", "1", "--completion", "wan",
+            "--config", str(cfg), "--previews", "0", "--quiet"]
+    assert main(args) == 2
+    assert "the wan backend needs a trained checkpoint" in capsys.readouterr().err and not out.exists()
+    assert main(args + ["--completion-checkpoint", str(tmp_path / "nowhere")]) == 2
+    assert "not a completion checkpoint" in capsys.readouterr().err and not out.exists()
+    assert main(args + ["--completion-checkpoint", str(tmp_path / "ckpt")]) == 0
+    episode = open_dataset(out / "dataset").episode(0)
+    assert episode.provenance.extra["augment"]["completion"] == "wan"
+    assert episode.cameras["front"].rgb[0].shape == (120, 160, 3)

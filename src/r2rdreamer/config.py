@@ -42,16 +42,42 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class WanConfig:
+    """Attributes:
+        checkpoint: the learned model's checkpoint folder (``--completion-checkpoint``).
+        steps, shift: Euler sampling steps and Wan's timestep shift (1 = uniform).
+        chunk: frames per generated chunk (``1 + 4k``; null = the preset's clip length).
+        color_match: match each chunk's colours to the first chunk's.
+        device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``.
+    """
+
+    checkpoint: str | None = None
+    steps: int = 20
+    shift: float = 1.0
+    chunk: int | None = None
+    color_match: bool = True
+    device: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.shift <= 0:
+            raise ValueError("steps must be >= 1 and shift > 0")
+        if self.device not in ("auto", "cpu", "cuda"):
+            raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
+
+
+@dataclass(frozen=True)
 class CompletionConfig:
     """Attributes:
         feather: blend width at the hole edge (px).
         inpaint_radius, max_age: the classical backend's inpainting neighbourhood (px) and how
             many frames a last-seen colour stays usable.
+        wan: the learned backend's checkpoint and sampler.
     """
 
     feather: int = 2
     inpaint_radius: int = 3
     max_age: int = 30
+    wan: WanConfig = field(default_factory=WanConfig)
 
 
 @dataclass(frozen=True)
@@ -87,7 +113,7 @@ SECTION_NOTES = {
     "editing": "co-editing: parse thresholds, transform ranges per object, feasibility, motion, variation "
                "(docs/editing.md)",
     "projection": "occlusion-aware projection (CamVis radius, backside proxy offset, ...)",
-    "completion": "composition and the classical backend",
+    "completion": "composition, the classical backend, the learned (wan) backend's checkpoint and sampler",
 }
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from r2rdreamer.completion.base import make_completion
+from r2rdreamer.completion.base import completion_from_config
 from r2rdreamer.parallel import one_thread_per_worker, single_threaded
 from r2rdreamer.config import RunConfig
 from r2rdreamer.editing.sampling import PlanFailure, Planner
@@ -91,9 +91,7 @@ class SourceJobs:
         t0 = self.times.add("parse", t0)
         self.planner = Planner(self.source, robot, cfg.editing)
         self.times.add("plan", t0)
-        c = cfg.completion
-        options = {"feather": c.feather, "inpaint_radius": c.inpaint_radius, "max_age": c.max_age}
-        self.completion = make_completion(spec.completion, **(options if spec.completion == "classical" else {}))
+        self.completion = completion_from_config(spec.completion, cfg.completion)
         self.pivots = {self.source.name(k): p.tolist() for k, p in self.source.pivots.items()}
         self.table = cfg.editing.sampling.table or self.source.table
         self._setup_reported = False

@@ -79,8 +79,9 @@ def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, conf
         video = ControlVideo(scene, camera, config.projection)
         env = video.background_layer
         reference = _resized(np.asarray(scene.camera.rgb[0]), camera.size) if video.is_source_camera else None
+        seed = int(np.random.SeedSequence([plan.seed, plan.source_index, plan.augment_index]).generate_state(1)[0])
         context = CompletionContext(ep.task, reference, None if env is None else env.rgb,
-                                    None if env is None else env.hit)
+                                    None if env is None else env.hit, seed)
         t0 = times.add("project", t0)
 
         def controls():

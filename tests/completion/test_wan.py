@@ -92,3 +92,72 @@ def test_loss_weighting_matches_a_hand_computed_case():
     # ((3 * 2)^2 + (1 * -1)^2) / 2
     torch.testing.assert_close(weighted_flow_matching(v, x0, x1, q, lam=2.0), torch.tensor(18.5))
     torch.testing.assert_close(weighted_flow_matching(v, x0, x1, q, lam=0.0), torch.tensor(2.5))
+
+
+def _small_checkpoint(tmp_path):
+    from r2rdreamer.completion.wan.checkpoint import build, save
+
+    cm = build("small-cpu", overrides={"num_layers": 1, "num_attention_heads": 2, "attention_head_dim": 16,
+                                       "ffn_dim": 32})
+    save(cm, tmp_path / "ckpt")
+    return tmp_path / "ckpt"
+
+
+def test_chunks_overlap_by_one_frame_and_later_chunks_start_from_the_last_generated_frame(tmp_path, monkeypatch):
+    import numpy as np
+
+    from r2rdreamer.completion.wan.checkpoint import load
+    from r2rdreamer.completion.wan.sample import ChunkedSampler, SamplerConfig
+
+    cm = load(_small_checkpoint(tmp_path))
+    sampler = ChunkedSampler(cm.model, cm.codec, cm.prompt(["stack"]), chunk=5, config=SamplerConfig(steps=1))
+    calls = []
+    real = sampler.generate_chunk
+
+    def spy(control, holes, reference, index):
+        out = real(control, holes, reference, index)
+        calls.append((control.shape, None if reference is None else reference.copy(), out.copy()))
+        return out
+
+    monkeypatch.setattr(sampler, "generate_chunk", spy)
+    rng = np.random.default_rng(0)
+    control = rng.integers(0, 255, (11, 20, 28, 3), dtype=np.uint8)  # 20x28: padded to the 8-px grid, cropped
+    holes = rng.random((11, 20, 28)) < 0.3
+    frames = list(sampler(zip(control, holes)))
+    assert len(frames) == 11 and frames[0].shape == (20, 28, 3)
+    assert [c[0][0] for c in calls] == [5, 5, 3]  # frames 0-4, 4-8, 8-10
+    assert calls[0][1] is None
+    # a later chunk's reference is the previous chunk's last frame as yielded (colour-matched), once
+    np.testing.assert_array_equal(calls[1][1], frames[4])
+    np.testing.assert_array_equal(calls[2][1], frames[8])
+
+
+def test_composition_keeps_every_control_pixel_beyond_the_feather_exactly():
+    import numpy as np
+    from scipy.ndimage import distance_transform_edt
+
+    from r2rdreamer.completion.base import compose
+
+    rng = np.random.default_rng(1)
+    control = rng.integers(0, 255, (40, 50, 3), dtype=np.uint8)
+    generated = rng.integers(0, 255, (40, 50, 3), dtype=np.uint8)
+    unknown = np.zeros((40, 50), bool)
+    unknown[10:20, 15:30] = True
+    np.testing.assert_array_equal(compose(control, unknown, generated, 0)[~unknown], control[~unknown])
+    out = compose(control, unknown, generated, 2)
+    far = distance_transform_edt(~unknown) > 3  # beyond the 2-px blend
+    np.testing.assert_array_equal(out[far], control[far])
+    np.testing.assert_array_equal(out[unknown], generated[unknown])
+
+
+def test_a_checkpoint_loads_back_identically_and_a_bad_folder_is_refused(tmp_path):
+    from r2rdreamer.completion.wan.checkpoint import load
+    from r2rdreamer.errors import InputError
+
+    path = _small_checkpoint(tmp_path)
+    a, b = load(path), load(path)
+    for (name, x), (_, y) in zip(a.modules().state_dict().items(), b.modules().state_dict().items()):
+        torch.testing.assert_close(x, y, rtol=0, atol=0, msg=name)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InputError, match="not a completion checkpoint"):
+        load(tmp_path / "empty")

@@ -15,7 +15,7 @@ from r2rdreamer import __version__
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.commands.options import parse_size
 from r2rdreamer.commands.plan import _indices
-from r2rdreamer.completion.base import make_completion
+from r2rdreamer.completion.base import completion_from_config
 from r2rdreamer.config import RunConfig, dump_run_config, load_run_config
 from r2rdreamer.editing.sampling import REASONS
 from r2rdreamer.errors import InputError, input_context
@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", type=Path, default=None, help="run config (YAML/JSON; see `r2rdreamer config --dump`)")
     p.add_argument("--completion", default="classical", help="classical (CPU, default), none, or wan")
+    p.add_argument("--completion-checkpoint", type=Path, default=None,
+                   help="the wan backend's checkpoint folder (overrides completion.wan.checkpoint)")
     p.add_argument("--workers", type=int, default=1, help="processes (each prepares the source and renders demos)")
     p.add_argument("--episodes", default=None, help="comma-separated source episode indices (default: all)")
     p.add_argument("--size", default=None, help="WIDTHxHEIGHT of the output video (default: the source's)")
@@ -67,14 +69,18 @@ def _config(args: argparse.Namespace) -> RunConfig:
         if args.previews < 0:
             raise InputError("must be >= 0", "--previews")
         output = dataclasses.replace(output, previews=args.previews)
-    return dataclasses.replace(config, output=output)
+    completion = config.completion
+    if args.completion_checkpoint is not None:
+        wan = dataclasses.replace(completion.wan, checkpoint=str(args.completion_checkpoint.resolve()))
+        completion = dataclasses.replace(completion, wan=wan)
+    return dataclasses.replace(config, output=output, completion=completion)
 
 
 def run_augment(args: argparse.Namespace) -> int:
     if args.num < 1 or args.workers < 1:
         raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
     config = _config(args)
-    make_completion(args.completion)  # an unknown backend is refused before anything is written
+    completion_from_config(args.completion, config.completion)  # a bad backend is refused before anything is written
     reader = open_source(args, args.src)
     indices = _indices(args.episodes, len(reader))
     for i in indices:  # every bad source is reported before anything is written

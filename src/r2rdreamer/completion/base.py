@@ -29,12 +29,14 @@ class CompletionContext:
         reference: ``uint8 (H, W, 3)`` a real frame of the scene (the source's first frame), or None.
         background: ``uint8 (H, W, 3)`` the static background rendered in the target camera, and
         background_known: ``bool (H, W)`` where it is known (both None when not fused).
+        seed: the episode's seed for a backend that draws noise.
     """
 
     prompt: str = ""
     reference: np.ndarray | None = None
     background: np.ndarray | None = None
     background_known: np.ndarray | None = None
+    seed: int = 0
 
 
 class Completion(ABC):
@@ -76,7 +78,8 @@ class NoCompletion(Completion):
 
 
 def make_completion(name: str, **options) -> Completion:
-    """The backend called ``name``: ``classical`` (CPU, no weights), ``none``, or ``wan``."""
+    """The backend called ``name``: ``classical`` (CPU, no weights), ``none``, or ``wan`` (the
+    learned model; ``checkpoint`` required)."""
     if name == "none":
         return NoCompletion()
     if name == "classical":
@@ -84,6 +87,28 @@ def make_completion(name: str, **options) -> Completion:
 
         return ClassicalCompletion(**options)
     if name == "wan":
-        raise InputError("the learned video model is not available in this version; use classical or none",
-                         "--completion")
+        return _wan(**options)
     raise InputError(f"unknown completion backend {name!r} (classical, none, wan)", "--completion")
+
+
+def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift: float = 1.0,
+         chunk: int | None = None, color_match: bool = True, device: str = "auto") -> Completion:
+    if checkpoint is None:
+        raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
+                         "completion.wan.checkpoint)", "--completion")
+    from r2rdreamer.completion.wan.backend import WanCompletion
+    from r2rdreamer.completion.wan.sample import SamplerConfig
+
+    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device)
+
+
+def completion_from_config(name: str, config) -> Completion:
+    """The backend ``name`` with its options from a ``CompletionConfig``."""
+    if name == "classical":
+        return make_completion(name, feather=config.feather, inpaint_radius=config.inpaint_radius,
+                               max_age=config.max_age)
+    if name == "wan":
+        w = config.wan
+        return make_completion(name, checkpoint=w.checkpoint, feather=config.feather, steps=w.steps, shift=w.shift,
+                               chunk=w.chunk, color_match=w.color_match, device=w.device)
+    return make_completion(name)
