@@ -33,6 +33,7 @@ from r2rdreamer.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.io.base import atomic_output
 from r2rdreamer.io.lerobot_merge import merge_lerobot
+from r2rdreamer.io.lerobot_writer import write_lerobot
 
 RUN_FILE = "run.json"
 
@@ -106,8 +107,13 @@ class RunDir:
         return sorted(n.removesuffix(".hdf5") for n in names)
 
     def commit(self, episode: Episode) -> None:
-        """Write one augmented episode to staging, whole or not at all."""
-        write_dataset(iter([episode]), self._staged_path(episode.episode_id), self.fmt, overwrite=True)
+        """Write one augmented episode to staging, whole or not at all (in the worker that made
+        it: the workers already use the cores, so lerobot starts no encoder processes)."""
+        if self.fmt == "lerobot":
+            write_lerobot(iter([episode]), self._staged_path(episode.episode_id), overwrite=True,
+                          parallel_encoding=False)
+        else:
+            write_dataset(iter([episode]), self._staged_path(episode.episode_id), self.fmt, overwrite=True)
 
     def finish(self, episode_ids: list[str], report: dict[str, Any]) -> int:
         """Assemble the dataset from the staged episodes (in order), write the report (its

@@ -29,15 +29,17 @@ from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, camera_calibr
 
 
 def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,
-                  depth_max: float = DEFAULT_DEPTH_MAX_M) -> int:
+                  depth_max: float = DEFAULT_DEPTH_MAX_M, parallel_encoding: bool = True) -> int:
     """Write episodes with ``LeRobotDataset.create / add_frame / save_episode / finalize``.
 
     Depth beyond ``depth_max`` metres is stored as invalid (0), never clipped to a wrong value.
-    Returns the number of episodes written.
+    ``parallel_encoding`` lets lerobot encode an episode's videos in one process each; a
+    caller that already runs one writer per core passes False (each of those processes is a
+    fresh interpreter). Returns the number of episodes written.
     """
     dst = Path(dst)
     with atomic_output(dst, overwrite) as tmp:
-        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max)
+        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max, parallel_encoding)
         try:
             for ep in episodes:
                 sink.add(ep)
@@ -53,9 +55,11 @@ def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = Fals
 class LeRobotSink:
     """Appends whole episodes to a new LeRobot dataset at ``root``; ``close`` finalises it."""
 
-    def __init__(self, root: Path, repo_id: str, depth_max: float = DEFAULT_DEPTH_MAX_M) -> None:
+    def __init__(self, root: Path, repo_id: str, depth_max: float = DEFAULT_DEPTH_MAX_M,
+                 parallel_encoding: bool = True) -> None:
         quiet_lerobot()
         self.root, self.repo_id, self.depth_max = Path(root), repo_id, depth_max
+        self.parallel_encoding = parallel_encoding
         self.ds: Any = None
         self.first: Episode | None = None
         self.episode_infos: list[dict[str, Any]] = []
@@ -85,7 +89,7 @@ class LeRobotSink:
             except BaseException:
                 self.ds.clear_episode_buffer()  # stop the encoder threads of the unfinished episode
                 raise
-            self.ds.save_episode()
+            self.ds.save_episode(parallel_encoding=self.parallel_encoding)
         self.episode_infos.append({"episode_id": ep.episode_id, "provenance": ep.provenance.to_dict(),
                                    "cameras": {n: _sidecar_calibration(c).to_dict() for n, c in ep.cameras.items()},
                                    "objects": {str(k): v for k, v in ep.object_names.items()}})

@@ -1,0 +1,51 @@
+"""Training the controlled model on pairs (a few steps of a shrunken small-cpu preset): the
+CLI path, checkpoints, resuming to the same losses, and the loss curve."""
+
+import json
+
+import numpy as np
+import pytest
+
+from r2rdreamer.cli import main
+from r2rdreamer.completion.wan.checkpoint import load
+from r2rdreamer.completion.wan.train import TrainConfig, train
+from r2rdreamer.io import write_dataset
+
+SMALL = {"num_layers": 1, "num_attention_heads": 2, "attention_head_dim": 16, "ffn_dim": 32}
+
+
+@pytest.fixture(scope="module")
+def pairs(sim_demo, tmp_path_factory):
+    episode, _ = sim_demo
+    root = tmp_path_factory.mktemp("pairs")
+    write_dataset(iter([episode]), root / "src", "folder")
+    assert main(["completion", "pairs", str(root / "src"), "--out", str(root / "pairs"), "--num", "6", "--frames",
+                 "5", "--size", "32x24", "--previews", "1"]) == 0
+    return root / "pairs"
+
+
+def test_training_saves_checkpoints_and_resumes_to_the_same_losses(pairs, tmp_path):
+    base = dict(pairs=str(pairs), preset="small-cpu", overrides=SMALL, batch=2, save_every=2)
+    whole = train(TrainConfig(**base, out=str(tmp_path / "whole"), steps=4), log=lambda *_: None)
+    assert whole.step == 4
+    train(TrainConfig(**base, out=str(tmp_path / "split"), steps=2), log=lambda *_: None)
+    resumed = train(TrainConfig(**base, out=str(tmp_path / "split"), steps=4), log=lambda *_: None)
+    assert resumed.step == 4
+    losses = [[json.loads(line)["loss"] for line in (tmp_path / d / "log.jsonl").read_text().splitlines()]
+              for d in ("whole", "split")]
+    assert len(losses[0]) == 4 and all(np.isfinite(losses[0]))
+    np.testing.assert_allclose(losses[1], losses[0], rtol=1e-5)
+    assert (tmp_path / "whole" / "loss.png").stat().st_size > 0
+    assert load(tmp_path / "whole" / "checkpoint").step == 4
+
+
+def test_train_command_and_bad_inputs(pairs, tmp_path, capsys):
+    cfg = tmp_path / "train.yaml"
+    cfg.write_text(f"pairs: {pairs}\npreset: small-cpu\noverrides: {json.dumps(SMALL)}\nsave_every: 1\n")
+    assert main(["completion", "train", "--config", str(cfg), "--out", str(tmp_path / "run"), "--steps", "1"]) == 0
+    assert (tmp_path / "run" / "checkpoint" / "weights.safetensors").is_file()
+    cfg.write_text("pairs: x\nlr_rate: 1\n")
+    assert main(["completion", "train", "--config", str(cfg), "--out", str(tmp_path / "bad")]) == 2
+    assert "unknown key 'lr_rate'" in capsys.readouterr().err
+    assert main(["completion", "train", "--pairs", str(tmp_path), "--out", str(tmp_path / "bad")]) == 2
+    assert "not a pair folder" in capsys.readouterr().err
