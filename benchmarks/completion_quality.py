@@ -2,14 +2,14 @@
 
 1. Records one source demo per task for training pairs (seed 100) and one for evaluation
    (seed 200), 160x120 front camera.
-2. Writes self-supervised pairs (projection-consistent and object-drop, 17 frames at 64x64)
+2. Writes self-supervised pairs (projection-consistent and object-drop, 17 frames at 64x48)
    from the training demos, and held-out pairs from the evaluation demos.
 3. Trains the `small-cpu` preset for `--minutes` on the training pairs.
 4. On the held-out pairs (ground truth = the clip itself): PSNR / SSIM inside the holes and a
    flicker figure (mean |frame t+1 - frame t warped by the ground truth's DIS flow| inside the
    holes, 8-bit levels) for black holes (none), classical, the learned model's raw output and
    learned + composition.
-5. On augmented demos of the evaluation sources (64x64, `--augmented` per task): the `score`
+5. On augmented demos of the evaluation sources (64x48, `--augmented` per task): the `score`
    command against the simulator's renders for none, classical and wan.
 
     .venv/bin/python benchmarks/completion_quality.py [--minutes 30] [--pairs 240] [--heldout 24]
@@ -113,7 +113,7 @@ def main() -> None:
         root.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         train_src, eval_src = record(root / "src", 100), record(root / "src", 200)
-        config = PairConfig(frames=17, size=(64, 64))
+        config = PairConfig(frames=17, size=(64, 48))  # 160x120 scaled: square pixels, as the sim renders
         write_pairs(scenes(train_src), root / "pairs", args.pairs, seed=1, config=config, previews=2)
         write_pairs(scenes(eval_src), root / "heldout", args.heldout, seed=2, config=config, previews=0)
         print(f"sources and pairs: {time.perf_counter() - t0:.0f} s", flush=True)
@@ -137,7 +137,7 @@ def main() -> None:
             scores["learned"].add(raw, target, holes)
             scores["learned + composition"].add([compose(c, q, r) for c, q, r in zip(control, holes, raw)], target,
                                                 holes)
-        print(f"\nheld-out pairs ({len(index['pairs'])} clips of 17 frames at 64x64, "
+        print(f"\nheld-out pairs ({len(index['pairs'])} clips of 17 frames at 64x48, "
               f"{100 * np.mean([e['hole_share'] for e in index['pairs']]):.1f}% holes):\n")
         print("| backend | holes PSNR / SSIM | flicker (levels) |\n|---|---|---|")
         for name, s in scores.items():
@@ -145,14 +145,14 @@ def main() -> None:
         ckpt = root / "train" / "checkpoint"
         cfg = root / "wan.yaml"
         cfg.write_text(f"completion:\n  wan:\n    steps: {args.steps}\n")
-        print("\naugmented demos, scored against the simulator's renders (64x64):\n")
+        print("\naugmented demos, scored against the simulator's renders (64x48):\n")
         print("| task | backend | completed in holes PSNR / SSIM | unknown px |\n|---|---|---|---|")
         for src in eval_src:
             task = src.name.rsplit("_", 1)[0]
             for backend in ("none", "classical", "wan"):
                 out = root / "aug" / task / backend
                 extra = ["--completion-checkpoint", str(ckpt), "--config", str(cfg)] if backend == "wan" else []
-                cli("augment", str(src), "--out", str(out), "--num", str(args.augmented), "--size", "64x64",
+                cli("augment", str(src), "--out", str(out), "--num", str(args.augmented), "--size", "64x48",
                     "--completion", backend, "--save-control", "--previews", "0", "--workers", "2", "--quiet", *extra)
             truth = root / "aug" / task / "truth"
             cli("sim", "replay", str(root / "aug" / task / "none" / "dataset"), "--render", str(truth), "--out",

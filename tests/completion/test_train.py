@@ -49,3 +49,20 @@ def test_train_command_and_bad_inputs(pairs, tmp_path, capsys):
     assert "unknown key 'lr_rate'" in capsys.readouterr().err
     assert main(["completion", "train", "--pairs", str(tmp_path), "--out", str(tmp_path / "bad")]) == 2
     assert "not a pair folder" in capsys.readouterr().err
+
+
+def test_pairs_command_refuses_bad_inputs(pairs, sim_demo, tmp_path, capsys):
+    import dataclasses
+
+    src = pairs.parent / "src"
+    assert main(["completion", "pairs", str(src), "--out", str(pairs)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert main(["completion", "pairs", str(src), "--out", str(tmp_path / "p"), "--frames", "6"]) == 2
+    assert "--frames: must be 1 + 4k" in capsys.readouterr().err
+    episode, _ = sim_demo
+    cam = episode.cameras["front"]
+    write_dataset(iter([dataclasses.replace(episode, cameras={"front": dataclasses.replace(cam, masks=None)},
+                                            object_names={})]), tmp_path / "nomask", "folder")
+    assert main(["completion", "pairs", str(tmp_path / "nomask"), "--out", str(tmp_path / "p")]) == 2
+    assert "needs depth and object masks" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()

@@ -45,6 +45,8 @@ def run_pairs(args: argparse.Namespace) -> int:
 
     if args.num < 1:
         raise InputError("must be at least 1", "--num")
+    if args.frames < 1 or (args.frames - 1) % 4:
+        raise InputError("must be 1 + 4k (Wan's causal VAE groups 4 frames after the first)", "--frames")
     if args.out.exists():
         raise InputError("already exists", str(args.out))
     reader = open_source(args, args.src)
@@ -58,8 +60,6 @@ def run_pairs(args: argparse.Namespace) -> int:
             if ep.num_frames < args.frames:
                 raise InputError(f"has {ep.num_frames} frames, a clip needs {args.frames}", "frames")
             scenes.append(SourceScene(ep, robot_model(ep.robot.description)))
-    if (args.frames - 1) % 4:
-        raise InputError("must be 1 + 4k", "--frames")
     config = PairConfig(frames=args.frames, size=parse_size(args.size), projection_share=args.projection_share)
     tmp = args.out.with_name(f".{args.out.name}.partial")
     index = write_pairs(scenes, tmp, args.num, args.seed, config, args.previews)
