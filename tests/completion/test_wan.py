@@ -161,3 +161,17 @@ def test_a_checkpoint_loads_back_identically_and_a_bad_folder_is_refused(tmp_pat
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="not a completion checkpoint"):
         load(tmp_path / "empty")
+
+
+def test_data_prediction_turns_the_clean_estimate_into_the_velocity():
+    torch.manual_seed(0)
+    model = ControlledWan(build_transformer(PRESETS["tiny"], 16), 16, prediction="data")
+    x, control, q, tau, text = _tiny_inputs(3)
+    with torch.no_grad():
+        sigma_t = (1 - tau) * 1000
+        x_hat = model.transformer(torch.cat([x, control, q], 1), timestep=sigma_t[:, None].expand(2, 12),
+                                  encoder_hidden_states=text, return_dict=False)[0]
+        v = model.velocity(x, control, q, tau, text)
+    torch.testing.assert_close(v, (x_hat - x) / (1 - tau).view(-1, 1, 1, 1, 1), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="prediction must be"):
+        ControlledWan(build_transformer(PRESETS["tiny"], 16), 16, prediction="noise")

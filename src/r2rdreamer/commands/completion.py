@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", type=Path, required=True)
     q.add_argument("--num", type=int, default=200)
     q.add_argument("--frames", type=int, default=17, help="clip length (1 + 4k)")
-    q.add_argument("--size", default="64x64", help="WIDTHxHEIGHT of the pairs")
+    q.add_argument("--size", default="64x48", help="WIDTHxHEIGHT of the pairs")
     q.add_argument("--projection-share", type=float, default=0.5, help="share of projection-consistent pairs")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--previews", type=int, default=3)

@@ -58,7 +58,8 @@ def build(preset_name: str, seed: int = 0, overrides: dict[str, Any] | None = No
         codec: nn.Module = WanVAECodec(AutoencoderKLWan(**preset.vae))
     else:
         codec = PixelCodec(preset.pixel_spatial)
-    model = ControlledWan(build_transformer(preset, codec.channels), codec.channels, preset.mask_channel)
+    model = ControlledWan(build_transformer(preset, codec.channels), codec.channels, preset.mask_channel,
+                          preset.prediction)
     prompt = HashedPrompt(int(preset.transformer["text_dim"]), preset.prompt_tokens)
     return CompletionModel(preset, model, codec, prompt)
 
@@ -73,7 +74,8 @@ def save(cm: CompletionModel, path: Path, extra: dict[str, Any] | None = None) -
     tmp.mkdir(parents=True)
     state = {k: v.detach().contiguous().cpu() for k, v in cm.modules().state_dict().items()}
     save_file(state, tmp / WEIGHTS)
-    meta = {"preset": cm.preset.name, "transformer": cm.preset.transformer, "step": cm.step, **(extra or {})}
+    meta = {"preset": cm.preset.name, "transformer": cm.preset.transformer, "prediction": cm.preset.prediction,
+            "step": cm.step, **(extra or {})}
     (tmp / META).write_text(json.dumps(meta, indent=1, default=list))
     old = path.with_name(f".{path.name}.old")
     if path.exists():
@@ -96,6 +98,9 @@ def load(path: Path) -> CompletionModel:
     overrides = {k: tuple(v) if isinstance(v, list) and k == "patch_size" else v
                  for k, v in meta.get("transformer", {}).items() if base.transformer.get(k) != v}
     cm = build(base.name, overrides={k: v for k, v in overrides.items() if k not in ("in_channels", "out_channels")})
+    if meta.get("prediction", "velocity") != cm.preset.prediction:  # checkpoints before the field: velocity
+        raise InputError(f"was trained with {meta.get('prediction')} prediction; this version's {base.name} preset "
+                         f"predicts {cm.preset.prediction}", str(path / META))
     missing, unexpected = cm.modules().load_state_dict(load_file(path / WEIGHTS), strict=False)
     if missing or unexpected:
         raise InputError(f"weights do not match the {base.name} preset (missing {missing[:3]}, unexpected "

@@ -14,7 +14,7 @@ those tokens get timestep 0 (clean), as TI2V-5B conditions on its input image.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -33,6 +33,11 @@ class WanPreset:
         mask_channel: feed the latent-resolution hole mask as one more input channel.
         prompt_tokens: the hashed prompt encoder's sequence length (tiny / small presets).
         frames, size: the training clip (frames ``1 + 4k``; ``(width, height)`` px).
+        prediction: what the DiT outputs: ``velocity`` (Wan's own ``noise - data``: the
+            pretrained presets) or ``data`` (the clean latent, turned into the velocity
+            ``(x_hat - x_tau) / (1 - tau)``). A pixel-space DiT narrower than its patches
+            (``small-cpu``: 128 wide, 192 values per token) cannot output full-rank noise, so
+            velocity prediction leaves noise in every frame; data prediction does not.
     """
 
     name: str
@@ -44,8 +49,8 @@ class WanPreset:
     frames: int = 9
     size: tuple[int, int] = (32, 32)
     pretrained: bool = False
+    prediction: str = "velocity"
     notes: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 PRESETS: dict[str, WanPreset] = {
@@ -61,7 +66,7 @@ PRESETS: dict[str, WanPreset] = {
         transformer=dict(patch_size=(1, 2, 2), num_attention_heads=4, attention_head_dim=32, out_channels=48,
                          text_dim=64, freq_dim=256, ffn_dim=512, num_layers=4, cross_attn_norm=True,
                          qk_norm="rms_norm_across_heads", rope_max_seq_len=256),
-        vae=None, pixel_spatial=4, frames=17, size=(64, 64),
+        vae=None, pixel_spatial=4, frames=17, size=(64, 48), prediction="data",
         notes="pixel-space codec (4x4 space-to-depth), trainable on a CPU at low resolution"),
     "wan2.2-ti2v-5b": WanPreset(
         "wan2.2-ti2v-5b", transformer={}, vae=None, frames=121, size=(1280, 704), pretrained=True,
@@ -108,6 +113,9 @@ class HashedPrompt(nn.Module):
         return self.embed(self.ids(prompts))
 
 
+MIN_SIGMA = 0.05  # the data-prediction velocity's denominator floor
+
+
 class ControlledWan(nn.Module):
     """Wan's DiT with the dense control branch.
 
@@ -117,13 +125,17 @@ class ControlledWan(nn.Module):
         latent_channels: ``C``; mask_channel: the hole mask is one more input channel.
     """
 
-    def __init__(self, transformer: nn.Module, latent_channels: int, mask_channel: bool = True) -> None:
+    def __init__(self, transformer: nn.Module, latent_channels: int, mask_channel: bool = True,
+                 prediction: str = "velocity") -> None:
         super().__init__()
         expected = 2 * latent_channels + int(mask_channel)
         if transformer.config.in_channels != expected:
             raise ValueError(f"the DiT takes {transformer.config.in_channels} channels, the control branch needs "
                              f"{expected}")
+        if prediction not in ("velocity", "data"):
+            raise ValueError(f"prediction must be 'velocity' or 'data', got {prediction!r}")
         self.transformer, self.latent_channels, self.mask_channel = transformer, latent_channels, mask_channel
+        self.prediction = prediction
 
     def velocity(self, x_tau: torch.Tensor, control: torch.Tensor, q: torch.Tensor | None, tau: torch.Tensor,
                  text: torch.Tensor, reference: torch.Tensor | None = None) -> torch.Tensor:
@@ -151,6 +163,8 @@ class ControlledWan(nn.Module):
             timestep[:, :per_frame] = 0.0
         u = self.transformer(torch.cat(parts, dim=1), timestep=timestep, encoder_hidden_states=text.to(x),
                              return_dict=False)[0]
+        if self.prediction == "data":  # u = x_hat_1; clamped as tau -> 1
+            return (u - x) / (1.0 - tau.to(x)).clamp_min(MIN_SIGMA).view(-1, 1, 1, 1, 1)
         return -u  # Wan predicts noise - data
 
 

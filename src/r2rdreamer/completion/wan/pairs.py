@@ -42,7 +42,7 @@ class PairConfig:
     """
 
     frames: int = 17
-    size: tuple[int, int] = (64, 64)
+    size: tuple[int, int] = (64, 48)
     projection_share: float = 0.5
     shift: float = 0.08
     yaw: float = 0.6
