@@ -12,9 +12,18 @@ groups of ``temporal`` frames: Wan's causal VAE) and ``H' = H / spatial``:
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+
+def video_tensor(frames: np.ndarray) -> torch.Tensor:
+    """``uint8 (B, T, H, W, 3)`` (or one clip ``(T, H, W, 3)``) -> ``float (B, 3, T, H, W)`` in [-1, 1]."""
+    x = torch.from_numpy(np.ascontiguousarray(frames))
+    if x.ndim == 4:
+        x = x[None]
+    return x.permute(0, 4, 1, 2, 3).float() / 127.5 - 1.0
 
 
 def latent_frames(num_frames: int, temporal: int) -> int:

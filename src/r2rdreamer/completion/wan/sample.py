@@ -20,7 +20,7 @@ from itertools import islice
 import numpy as np
 import torch
 
-from r2rdreamer.completion.wan.latents import latent_mask
+from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
 
 
 @dataclass(frozen=True)
@@ -51,11 +51,6 @@ def match_colors(frames: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.nd
     x = frames.astype(np.float64)
     m, s = x.reshape(-1, 3).mean(axis=0), x.reshape(-1, 3).std(axis=0) + 1e-6
     return np.clip(np.rint((x - m) / s * std + mean), 0, 255).astype(np.uint8)
-
-
-def _to_video(frames: np.ndarray) -> torch.Tensor:
-    """uint8 (T, H, W, 3) -> float (1, 3, T, H, W) in [-1, 1]."""
-    return torch.from_numpy(frames).permute(3, 0, 1, 2)[None].float() / 127.5 - 1.0
 
 
 def _to_frames(video: torch.Tensor) -> np.ndarray:
@@ -97,13 +92,13 @@ class ChunkedSampler:
         t, h, w = holes.shape
         c, q = self._pad(control, holes)
         device = next(self.model.parameters()).device
-        c_lat = self.codec.encode(_to_video(c).to(device))
+        c_lat = self.codec.encode(video_tensor(c).to(device))
         q_lat = latent_mask(torch.from_numpy(q)[None].to(device), self.codec.temporal, self.codec.spatial)
         ref = None
         if reference is not None:
             r = np.zeros_like(c[:1])
             r[0, :h, :w] = reference
-            ref = self.codec.encode(_to_video(r).to(device))
+            ref = self.codec.encode(video_tensor(r).to(device))
         g = torch.Generator(device="cpu").manual_seed(int(np.random.SeedSequence([self.config.seed, index])
                                                           .generate_state(1)[0]))
         x = torch.randn(c_lat.shape, generator=g).to(c_lat)

@@ -24,7 +24,7 @@ import torch
 
 from r2rdreamer.completion.wan.backend import pick_device
 from r2rdreamer.completion.wan.checkpoint import CompletionModel, build, load, save
-from r2rdreamer.completion.wan.latents import latent_mask
+from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
 from r2rdreamer.completion.wan.loss import noised, weighted_flow_matching
 from r2rdreamer.completion.wan.pairs import load_pair
 from r2rdreamer.errors import InputError
@@ -68,11 +68,6 @@ class TrainConfig:
             raise ValueError(f"trainable must be 'full' or 'control', got {self.trainable!r}")
         if self.steps < 1 or self.batch < 1 or self.save_every < 1:
             raise ValueError("steps, batch and save_every must be >= 1")
-
-
-def _video(frames: np.ndarray) -> torch.Tensor:
-    """uint8 (B, T, H, W, 3) -> float (B, 3, T, H, W) in [-1, 1]."""
-    return torch.from_numpy(frames).permute(0, 4, 1, 2, 3).float() / 127.5 - 1.0
 
 
 def _parameters(cm: CompletionModel, trainable: str) -> list[torch.nn.Parameter]:
@@ -152,8 +147,8 @@ def train(config: TrainConfig, log=print) -> CompletionModel:
         prompts = ["" if rng.random() < config.text_dropout else b["prompt"] for b in batch]
         g = torch.Generator().manual_seed(int(rng.integers(2**31)))
         with torch.no_grad():
-            x1 = codec.encode(_video(target).to(device))
-            c = codec.encode(_video(control).to(device))
+            x1 = codec.encode(video_tensor(target).to(device))
+            c = codec.encode(video_tensor(control).to(device))
         q = latent_mask(torch.from_numpy(holes).to(device), codec.temporal, codec.spatial)
         tau = torch.rand(config.batch, generator=g).to(device)
         x0, x_tau = noised(x1, tau, g)
