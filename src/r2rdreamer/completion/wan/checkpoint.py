@@ -1,8 +1,14 @@
 """Checkpoints of the controlled model: a folder with ``checkpoint.json`` (preset, shapes,
-training step) and ``weights.safetensors`` (DiT, prompt encoder, VAE when the preset has one).
+training step, LoRA settings, the pretrained base folder if any) and ``weights.safetensors``.
 
-``build(preset)`` makes a random-initialised model of a preset (tiny, small-cpu); ``load``
-reads a checkpoint folder; ``save`` writes one whole (temporary folder + rename).
+- CPU presets (tiny, small-cpu): the weights hold everything (DiT, prompt encoder, VAE).
+- Fine-tunes of a pretrained Wan folder (``base``): the weights hold only what training
+  changed (the widened patch embedding and LoRA adapters; the whole DiT when trained
+  ``full``); the rest is read from the base folder, which must still be there.
+
+``build(preset)`` makes a random-initialised model of a CPU preset; ``load`` reads a
+checkpoint folder or a diffusers-format Wan folder; ``save`` writes one whole (temporary
+folder + rename).
 """
 
 from __future__ import annotations
@@ -33,6 +39,9 @@ class CompletionModel:
     codec: nn.Module
     prompt: nn.Module
     step: int = 0
+    base: Path | None = None  # the pretrained folder this model was loaded from
+    lora: dict[str, Any] | None = None  # ``lora.add_lora``'s settings when adapters are in
+    trainable: str = "full"  # what training changes: full | control | lora
 
     def modules(self) -> nn.ModuleDict:
         return nn.ModuleDict({"model": self.model, "codec": self.codec, "prompt": self.prompt})
@@ -72,10 +81,11 @@ def save(cm: CompletionModel, path: Path, extra: dict[str, Any] | None = None) -
     tmp = path.with_name(f".{path.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    state = {k: v.detach().contiguous().cpu() for k, v in cm.modules().state_dict().items()}
+    state = {k: v.detach().contiguous().cpu() for k, v in cm.modules().state_dict().items() if _saved(cm, k)}
     save_file(state, tmp / WEIGHTS)
     meta = {"preset": cm.preset.name, "transformer": cm.preset.transformer, "prediction": cm.preset.prediction,
-            "step": cm.step, **(extra or {})}
+            "step": cm.step, "trainable": cm.trainable, "lora": cm.lora,
+            "base": str(cm.base) if cm.base else None, **(extra or {})}
     (tmp / META).write_text(json.dumps(meta, indent=1, default=list))
     old = path.with_name(f".{path.name}.old")
     if path.exists():
@@ -84,14 +94,50 @@ def save(cm: CompletionModel, path: Path, extra: dict[str, Any] | None = None) -
     shutil.rmtree(old, ignore_errors=True)
 
 
+def _saved(cm: CompletionModel, key: str) -> bool:
+    """Whether a state entry goes into the checkpoint (all of a CPU preset; a fine-tune's changes)."""
+    if cm.base is None:
+        return True
+    if cm.trainable == "full":
+        return key.startswith("model.")
+    return "patch_embedding" in key or "lora_" in key
+
+
 def load(path: Path) -> CompletionModel:
-    """A checkpoint folder written by ``save`` (exit-2 errors name what is missing)."""
+    """A checkpoint folder written by ``save``, or a diffusers-format Wan folder (its DiT with a
+    zero-initialised control branch); exit-2 errors name what is missing."""
     from safetensors.torch import load_file
 
+    from r2rdreamer.completion.wan.pretrained import is_pretrained_dir, load_pretrained
+
     path = Path(path)
+    if is_pretrained_dir(path):
+        return load_pretrained(path)
     if not (path / META).is_file() or not (path / WEIGHTS).is_file():
-        raise InputError(f"not a completion checkpoint (needs {META} and {WEIGHTS})", str(path))
+        raise InputError(f"not a completion checkpoint (needs {META} and {WEIGHTS}) nor a diffusers-format Wan "
+                         f"folder (transformer/, vae/, text_encoder/, tokenizer/)", str(path))
     meta = json.loads((path / META).read_text())
+    if meta.get("base"):
+        if not is_pretrained_dir(Path(meta["base"])):
+            raise InputError(f"this fine-tune's pretrained base {meta['base']} is not there (move it back or edit "
+                             f"'base')", str(path / META))
+        cm = load_pretrained(Path(meta["base"]))
+        where = str(path / META)
+    else:
+        cm, where = _build_from_meta(meta, path), ""
+    if meta.get("lora"):
+        from r2rdreamer.completion.wan.lora import add_lora
+
+        cm.lora = add_lora(cm.model.transformer, meta["lora"]["rank"], meta["lora"]["alpha"], meta["lora"]["targets"])
+    missing, unexpected = cm.modules().load_state_dict(load_file(path / WEIGHTS), strict=False)
+    if unexpected or (missing and not cm.base):
+        raise InputError(f"weights do not match the {cm.preset.name} preset{' of ' + where if where else ''} "
+                         f"(missing {missing[:3]}, unexpected {unexpected[:3]})", str(path / WEIGHTS))
+    cm.step, cm.trainable = int(meta.get("step", 0)), meta.get("trainable", "full")
+    return cm
+
+
+def _build_from_meta(meta: dict[str, Any], path: Path) -> CompletionModel:
     base = PRESETS.get(meta.get("preset", ""))
     if base is None:
         raise InputError(f"unknown preset {meta.get('preset')!r}", str(path / META))
@@ -101,9 +147,4 @@ def load(path: Path) -> CompletionModel:
     if meta.get("prediction", "velocity") != cm.preset.prediction:  # checkpoints before the field: velocity
         raise InputError(f"was trained with {meta.get('prediction')} prediction; this version's {base.name} preset "
                          f"predicts {cm.preset.prediction}", str(path / META))
-    missing, unexpected = cm.modules().load_state_dict(load_file(path / WEIGHTS), strict=False)
-    if missing or unexpected:
-        raise InputError(f"weights do not match the {base.name} preset (missing {missing[:3]}, unexpected "
-                         f"{unexpected[:3]})", str(path / WEIGHTS))
-    cm.step = int(meta.get("step", 0))
     return cm

@@ -70,7 +70,8 @@ PRESETS: dict[str, WanPreset] = {
         notes="pixel-space codec (4x4 space-to-depth), trainable on a CPU at low resolution"),
     "wan2.2-ti2v-5b": WanPreset(
         "wan2.2-ti2v-5b", transformer={}, vae=None, frames=121, size=(1280, 704), pretrained=True,
-        notes="Wan2.2-TI2V-5B in diffusers format from a local directory (transformer/, vae/); GPU"),
+        notes="Wan2.2-TI2V-5B in diffusers format from a local folder (transformer/, vae/, text_encoder/, "
+              "tokenizer/: pretrained.load_pretrained); GPU"),
 }
 
 
@@ -161,8 +162,10 @@ class ControlledWan(nn.Module):
         timestep = sigma_t[:, None].expand(b, (t // p_t) * per_frame).clone()
         if reference is not None:  # TI2V: the reference frame's tokens are clean
             timestep[:, :per_frame] = 0.0
-        u = self.transformer(torch.cat(parts, dim=1), timestep=timestep, encoder_hidden_states=text.to(x),
-                             return_dict=False)[0]
+        compute = self.transformer.proj_out.weight.dtype  # bf16 for a pretrained DiT on CUDA
+        with torch.autocast(x.device.type, dtype=compute, enabled=compute != torch.float32):
+            u = self.transformer(torch.cat(parts, dim=1), timestep=timestep, encoder_hidden_states=text.to(x),
+                                 return_dict=False)[0].to(x.dtype)
         if self.prediction == "data":  # u = x_hat_1; clamped as tau -> 1
             return (u - x) / (1.0 - tau.to(x)).clamp_min(MIN_SIGMA).view(-1, 1, 1, 1, 1)
         return -u  # Wan predicts noise - data

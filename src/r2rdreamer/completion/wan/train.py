@@ -25,6 +25,7 @@ import torch
 from r2rdreamer.completion.wan.backend import pick_device
 from r2rdreamer.completion.wan.checkpoint import CompletionModel, build, load, save
 from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
+from r2rdreamer.completion.wan.lora import add_lora, lora_parameters
 from r2rdreamer.completion.wan.loss import noised, weighted_flow_matching
 from r2rdreamer.completion.wan.pairs import load_pair
 from r2rdreamer.errors import InputError
@@ -39,8 +40,9 @@ class TrainConfig:
         steps: optimisation steps; minutes: a wall-clock budget (stops early), or null.
         batch, lr, weight_decay: AdamW settings; lam: the loss weight lambda.
         text_dropout, reference_share: condition dropout and the share of reference batches.
-        trainable: ``full`` or ``control`` (patch embedding and prompt encoder only: the
-            control branch of a pretrained DiT).
+        trainable: ``full``; ``control`` (patch embedding and a learned prompt encoder only:
+            the control branch of a pretrained DiT); or ``lora`` (the control branch plus LoRA
+            adapters of rank ``lora_rank`` on every attention projection).
         grad_checkpointing, device: memory and placement; save_every: checkpoint period.
     """
 
@@ -58,26 +60,37 @@ class TrainConfig:
     text_dropout: float = 0.1
     reference_share: float = 0.5
     trainable: str = "full"
+    lora_rank: int = 16
+    lora_alpha: float | None = None
     grad_checkpointing: bool = False
     device: str = "auto"
     save_every: int = 100
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.trainable not in ("full", "control"):
-            raise ValueError(f"trainable must be 'full' or 'control', got {self.trainable!r}")
+        if self.trainable not in ("full", "control", "lora"):
+            raise ValueError(f"trainable must be 'full', 'control' or 'lora', got {self.trainable!r}")
         if self.steps < 1 or self.batch < 1 or self.save_every < 1:
             raise ValueError("steps, batch and save_every must be >= 1")
 
 
-def _parameters(cm: CompletionModel, trainable: str) -> list[torch.nn.Parameter]:
-    if trainable == "control":
-        params = list(cm.model.transformer.patch_embedding.parameters()) + list(cm.prompt.parameters())
+def _parameters(cm: CompletionModel, config: TrainConfig) -> list[torch.nn.Parameter]:
+    """Select (and, for ``lora``, add) what trains; trainable weights are kept in float32."""
+    transformer = cm.model.transformer
+    if config.trainable == "lora" and cm.lora is None:
+        cm.lora = add_lora(transformer, config.lora_rank, config.lora_alpha)
+    prompt = list(cm.prompt.parameters()) if getattr(cm.prompt, "trainable", True) else []
+    if config.trainable == "full":
+        params = list(cm.model.parameters()) + prompt
     else:
-        params = list(cm.model.parameters()) + list(cm.prompt.parameters())
+        params = list(transformer.patch_embedding.parameters()) + prompt
+        if config.trainable == "lora":
+            params += lora_parameters(transformer)
+    cm.trainable = config.trainable
     for p in cm.modules().parameters():
         p.requires_grad_(False)
     for p in params:
+        p.data = p.data.float()
         p.requires_grad_(True)
     return params
 
@@ -127,7 +140,7 @@ def train(config: TrainConfig, log=print) -> CompletionModel:
     cm.to(device)
     if config.grad_checkpointing and device == "cuda":
         cm.model.transformer.enable_gradient_checkpointing()
-    params = _parameters(cm, config.trainable)
+    params = _parameters(cm, config)
     opt = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
     losses: list[float] = []
     if resume:
