@@ -49,6 +49,9 @@ class WanConfig:
         chunk: frames per generated chunk (``1 + 4k``; null = the preset's clip length).
         color_match: match each chunk's colours to the first chunk's.
         device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``.
+        background: give the model the fused static background as control pixels (unknown
+            environment pixels where the background is known), as the classical backend
+            fills them; the model generates the rest.
     """
 
     checkpoint: str | None = None
@@ -57,6 +60,7 @@ class WanConfig:
     chunk: int | None = None
     color_match: bool = True
     device: str = "auto"
+    background: bool = True
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.shift <= 0:

@@ -175,3 +175,40 @@ def test_data_prediction_turns_the_clean_estimate_into_the_velocity():
     torch.testing.assert_close(v, (x_hat - x) / (1 - tau).view(-1, 1, 1, 1, 1), rtol=1e-5, atol=1e-5)
     with pytest.raises(ValueError, match="prediction must be"):
         ControlledWan(build_transformer(PRESETS["tiny"], 16), 16, prediction="noise")
+
+
+def test_the_fused_background_becomes_control_pixels_and_the_model_sees_only_the_rest(tmp_path, monkeypatch):
+    import numpy as np
+
+    from r2rdreamer.completion.base import CompletionContext
+    from r2rdreamer.completion.wan.backend import WanCompletion
+    from r2rdreamer.completion.wan.sample import ChunkedSampler, SamplerConfig
+    from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
+
+    h, w = 16, 16
+    holes = np.zeros((h, w), bool)
+    holes[4:12, 4:12] = True
+    label = np.full((h, w), ENVIRONMENT, np.int16)
+    label[8:12, 4:12] = 1  # the lower half of the hole is on object 1: the background cannot fill it
+    rgb = np.where(holes[..., None], 0, np.full((h, w, 3), 90)).astype(np.uint8)
+    frames = [ControlFrame(rgb=rgb, unmasked=rgb, holes=holes, depth=np.ones((h, w), np.float32), label=label)] * 5
+    background = np.full((h, w, 3), 200, np.uint8)
+    known = np.ones((h, w), bool)
+    seen = []
+    real = ChunkedSampler.__call__
+
+    def spy(self, pairs):
+        pairs = list(pairs)
+        seen.extend(q.copy() for _, q in pairs)
+        return real(self, iter(pairs))
+
+    monkeypatch.setattr(ChunkedSampler, "__call__", spy)
+    wan = WanCompletion(_small_checkpoint(tmp_path), SamplerConfig(steps=1), chunk=5, feather=0)
+    out = list(wan.complete(iter(frames), CompletionContext(background=background, background_known=known)))
+    expected = holes & (label == 1)
+    assert all((q == expected).all() for q in seen)  # the model is asked for the object part only
+    assert all((f[4:8, 4:12] == 200).all() and (f[~holes] == 90).all() for f in out)
+    seen.clear()
+    off = WanCompletion(_small_checkpoint(tmp_path), SamplerConfig(steps=1), chunk=5, feather=0, background=False)
+    list(off.complete(iter(frames), CompletionContext(background=background, background_known=known)))
+    assert all((q == holes).all() for q in seen)

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from r2rdreamer.errors import InputError
-from r2rdreamer.projection.render import ControlFrame
+from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,22 @@ class Completion(ABC):
     @abstractmethod
     def complete(self, frames: Iterable[ControlFrame], context: CompletionContext) -> Iterator[np.ndarray]:
         """Yield one ``uint8 (H, W, 3)`` frame per control frame, in order."""
+
+
+def background_fill(frame: ControlFrame, context: CompletionContext) -> tuple[np.ndarray, np.ndarray]:
+    """The control frame with its unknown scene pixels (on the environment or on nothing)
+    taken from the fused static background where it is known.
+
+    Returns:
+        ``uint8 (H, W, 3)`` the filled frame and ``bool (H, W)`` the pixels still unknown.
+    """
+    unknown = frame.unknown
+    if context.background is None:
+        return frame.rgb, unknown
+    take = unknown & ((frame.label == ENVIRONMENT) | (frame.label == -1)) & context.background_known
+    rgb = frame.rgb.copy()
+    rgb[take] = context.background[take]
+    return rgb, unknown & ~take
 
 
 def feather_weights(unknown: np.ndarray, width: int) -> np.ndarray:
@@ -92,14 +108,15 @@ def make_completion(name: str, **options) -> Completion:
 
 
 def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift: float = 1.0,
-         chunk: int | None = None, color_match: bool = True, device: str = "auto") -> Completion:
+         chunk: int | None = None, color_match: bool = True, device: str = "auto",
+         background: bool = True) -> Completion:
     if checkpoint is None:
         raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
                          "completion.wan.checkpoint)", "--completion")
     from r2rdreamer.completion.wan.backend import WanCompletion
     from r2rdreamer.completion.wan.sample import SamplerConfig
 
-    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device)
+    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background)
 
 
 def completion_from_config(name: str, config) -> Completion:
@@ -110,5 +127,5 @@ def completion_from_config(name: str, config) -> Completion:
     if name == "wan":
         w = config.wan
         return make_completion(name, checkpoint=w.checkpoint, feather=config.feather, steps=w.steps, shift=w.shift,
-                               chunk=w.chunk, color_match=w.color_match, device=w.device)
+                               chunk=w.chunk, color_match=w.color_match, device=w.device, background=w.background)
     return make_completion(name)

@@ -21,7 +21,7 @@ from collections.abc import Iterable, Iterator
 import cv2
 import numpy as np
 
-from r2rdreamer.completion.base import Completion, CompletionContext, compose
+from r2rdreamer.completion.base import Completion, CompletionContext, background_fill, compose
 from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
 
 
@@ -44,14 +44,9 @@ class ClassicalCompletion(Completion):
             if last is None:
                 last = np.zeros_like(frame.rgb)
                 age = np.full(unknown.shape, np.iinfo(np.int32).max // 2, np.int32)
-            gen = frame.rgb.copy()
-            todo = unknown.copy()
+            gen, todo = background_fill(frame, context)
+            gen = gen.copy() if gen is frame.rgb else gen
             scene = todo & ((frame.label == ENVIRONMENT) | (frame.label == -1))
-            if context.background is not None:
-                take = scene & context.background_known
-                gen[take] = context.background[take]
-                todo &= ~take
-                scene &= ~take
             take = scene & (age <= self.max_age)
             gen[take] = last[take]
             todo &= ~take

@@ -2,7 +2,8 @@
 
 Control frames stream in; the chunked sampler generates RGB one chunk at a time (the text
 prompt is the task; each chunk after the first is conditioned on the previous chunk's last
-frame) and every generated frame is composed with its control frame as the paper does
+frame; unknown environment pixels the fused static background knows are given to the model
+as control pixels) and every generated frame is composed with its control frame as the paper does
 (``compose``: control pixels kept, generated pixels in the unknown ones, feathered edge).
 """
 
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from r2rdreamer.completion.base import Completion, CompletionContext, compose
+from r2rdreamer.completion.base import Completion, CompletionContext, background_fill, compose
 from r2rdreamer.completion.wan.checkpoint import CompletionModel, load
 from r2rdreamer.completion.wan.sample import ChunkedSampler, SamplerConfig
 from r2rdreamer.projection.render import ControlFrame
@@ -33,16 +34,19 @@ class WanCompletion(Completion):
             loaded ``CompletionModel``.
         sampler: steps, shift, colour matching, noise seed; chunk: frames per chunk (default:
             the preset's training clip length); feather: the composition's blend width (px).
+        background: unknown environment pixels where the fused static background is known
+            become control pixels before sampling (``completion.base.background_fill``), so the
+            model generates only what nobody saw.
     """
 
     name = "wan"
 
     def __init__(self, checkpoint: Path | CompletionModel, sampler: SamplerConfig = SamplerConfig(),
-                 chunk: int | None = None, feather: int = 2, device: str = "auto") -> None:
+                 chunk: int | None = None, feather: int = 2, device: str = "auto", background: bool = True) -> None:
         self.cm = load(Path(checkpoint)) if not isinstance(checkpoint, CompletionModel) else checkpoint
         self.device = pick_device(device)
         self.cm.to(self.device).modules().eval()
-        self.sampler, self.feather = sampler, feather
+        self.sampler, self.feather, self.background = sampler, feather, background
         self.chunk = chunk or self.cm.preset.frames
 
     def complete(self, frames: Iterable[ControlFrame], context: CompletionContext) -> Iterator[np.ndarray]:
@@ -50,13 +54,15 @@ class WanCompletion(Completion):
             text = self.cm.prompt([context.prompt])
         config = dataclasses.replace(self.sampler, seed=context.seed)
         sampler = ChunkedSampler(self.cm.model, self.cm.codec, text, self.chunk, config)
-        pending: deque[ControlFrame] = deque()
+        pending: deque[tuple[np.ndarray, np.ndarray]] = deque()
+        fill = self.background and context.background is not None
 
         def pairs():
             for frame in frames:
-                pending.append(frame)
-                yield frame.rgb, frame.unknown
+                rgb, unknown = background_fill(frame, context) if fill else (frame.rgb, frame.unknown)
+                pending.append((rgb, unknown))
+                yield rgb, unknown
 
         for generated in sampler(pairs()):
-            frame = pending.popleft()
-            yield compose(frame.rgb, frame.unknown, generated, self.feather)
+            rgb, unknown = pending.popleft()
+            yield compose(rgb, unknown, generated, self.feather)
