@@ -10,10 +10,14 @@
    holes, 8-bit levels) for black holes (none), classical, the learned model's raw output and
    learned + composition.
 5. On augmented demos of the evaluation sources (64x48, `--augmented` per task): the `score`
-   command against the simulator's renders for none, classical and wan.
+   command against the simulator's renders for none, classical, wan without the fused
+   background (the model fills every unknown pixel) and wan (the default: unknown environment
+   pixels the fused background knows are control pixels).
 
     .venv/bin/python benchmarks/completion_quality.py [--minutes 30] [--pairs 240] [--heldout 24]
-        [--augmented 4] [--steps 20] [--out DIR]
+        [--augmented 4] [--steps 20] [--out DIR] [--checkpoint CKPT]
+
+``--checkpoint`` evaluates a trained checkpoint (skips writing training pairs and training).
 """
 
 from __future__ import annotations
@@ -107,21 +111,28 @@ def main() -> None:
     ap.add_argument("--augmented", type=int, default=4)
     ap.add_argument("--steps", type=int, default=20, help="sampling steps")
     ap.add_argument("--out", type=Path, default=None, help="keep the work folder here (default: temporary)")
+    ap.add_argument("--checkpoint", type=Path, default=None, help="evaluate this checkpoint instead of training")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
         root.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        train_src, eval_src = record(root / "src", 100), record(root / "src", 200)
+        train_src = record(root / "src", 100) if args.checkpoint is None else []
+        eval_src = record(root / "src", 200)
         config = PairConfig(frames=17, size=(64, 48))  # 160x120 scaled: square pixels, as the sim renders
-        write_pairs(scenes(train_src), root / "pairs", args.pairs, seed=1, config=config, previews=2)
-        write_pairs(scenes(eval_src), root / "heldout", args.heldout, seed=2, config=config, previews=0)
+        if args.checkpoint is None:
+            write_pairs(scenes(train_src), root / "pairs", args.pairs, seed=1, config=config, previews=2)
+        if not (root / "heldout" / "index.json").is_file():
+            write_pairs(scenes(eval_src), root / "heldout", args.heldout, seed=2, config=config, previews=0)
         print(f"sources and pairs: {time.perf_counter() - t0:.0f} s", flush=True)
-        t0 = time.perf_counter()
-        cm = train(TrainConfig(pairs=str(root / "pairs"), out=str(root / "train"), preset="small-cpu", steps=10**6,
-                               minutes=args.minutes, save_every=50), log=lambda m: print(m, flush=True))
-        print(f"trained small-cpu for {time.perf_counter() - t0:.0f} s ({cm.step} steps of batch 2)", flush=True)
-        cm = load(root / "train" / "checkpoint")
+        ckpt = args.checkpoint or root / "train" / "checkpoint"
+        if args.checkpoint is None:
+            t0 = time.perf_counter()
+            cm = train(TrainConfig(pairs=str(root / "pairs"), out=str(root / "train"), preset="small-cpu",
+                                   steps=10**6, minutes=args.minutes, save_every=50), log=lambda m: print(m, flush=True))
+            print(f"trained small-cpu for {time.perf_counter() - t0:.0f} s ({cm.step} steps of batch 2)", flush=True)
+        cm = load(ckpt)
+        print(f"checkpoint: {cm.preset.name}, {cm.step} steps", flush=True)
         cm.modules().eval()
         scores = {k: Score() for k in ("none", "classical", "learned", "learned + composition")}
         index = json.loads((root / "heldout" / "index.json").read_text())
@@ -142,24 +153,28 @@ def main() -> None:
         print("| backend | holes PSNR / SSIM | flicker (levels) |\n|---|---|---|")
         for name, s in scores.items():
             print(f"| {name} | {s.row()} |", flush=True)
-        ckpt = root / "train" / "checkpoint"
-        cfg = root / "wan.yaml"
-        cfg.write_text(f"completion:\n  wan:\n    steps: {args.steps}\n")
+        configs = {"wan": root / "wan.yaml", "wan, no background": root / "wan_model_only.yaml"}
+        for name, cfg in configs.items():
+            cfg.write_text(f"completion:\n  wan:\n    steps: {args.steps}\n    background: {name == 'wan'}\n")
+        backends = ("none", "classical", "wan, no background", "wan")
         print("\naugmented demos, scored against the simulator's renders (64x48):\n")
         print("| task | backend | completed in holes PSNR / SSIM | unknown px |\n|---|---|---|---|")
         for src in eval_src:
             task = src.name.rsplit("_", 1)[0]
-            for backend in ("none", "classical", "wan"):
-                out = root / "aug" / task / backend
-                extra = ["--completion-checkpoint", str(ckpt), "--config", str(cfg)] if backend == "wan" else []
+            for backend in backends:
+                out = root / "aug" / task / backend.replace(", ", "_").replace(" ", "_")
+                extra = ["--completion-checkpoint", str(ckpt), "--config", str(configs[backend])] \
+                    if backend in configs else []
                 cli("augment", str(src), "--out", str(out), "--num", str(args.augmented), "--size", "64x48",
-                    "--completion", backend, "--save-control", "--previews", "0", "--workers", "2", "--quiet", *extra)
+                    "--completion", backend.split(",")[0], "--save-control", "--previews", "0", "--workers", "2",
+                    "--quiet", *extra)
             truth = root / "aug" / task / "truth"
             cli("sim", "replay", str(root / "aug" / task / "none" / "dataset"), "--render", str(truth), "--out",
                 str(root / "aug" / task / "replay.json"), "--quiet")
-            for backend in ("none", "classical", "wan"):
-                report = root / "aug" / task / f"score_{backend}.json"
-                cli("score", str(root / "aug" / task / backend / "dataset"), "--truth", str(truth), "--out", str(report))
+            for backend in backends:
+                folder = backend.replace(", ", "_").replace(" ", "_")
+                report = root / "aug" / task / f"score_{folder}.json"
+                cli("score", str(root / "aug" / task / folder / "dataset"), "--truth", str(truth), "--out", str(report))
                 o = json.loads(report.read_text())["overall"]
                 print(f"| {task} | {backend} | {o['completed_holes_psnr']:.2f} dB / {o['completed_holes_ssim']:.3f} | "
                       f"{100 * o['hole_fraction']:.1f}% |", flush=True)
