@@ -1,0 +1,24 @@
+"""Perception for real data: object segmentation and tracking (``given``, ``flow``)."""
+
+from __future__ import annotations
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.perception.base import ObjectPrompt, Segmenter, SegmentFrame, Session
+
+BACKENDS = ("flow", "given")
+
+
+def make_segmenter(name: str, **options) -> Segmenter:
+    """The backend called ``name`` (``options`` are its constructor's keyword arguments)."""
+    if name == "flow":
+        from r2rdreamer.perception.flow import FlowSegmenter
+
+        return FlowSegmenter(**options)
+    if name == "given":
+        from r2rdreamer.perception.given import GivenSegmenter
+
+        return GivenSegmenter()
+    raise InputError(f"unknown segmentation backend {name!r} ({', '.join(BACKENDS)})", "--backend")
+
+
+__all__ = ["BACKENDS", "ObjectPrompt", "SegmentFrame", "Segmenter", "Session", "make_segmenter"]

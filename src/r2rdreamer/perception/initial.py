@@ -1,0 +1,113 @@
+"""A prompt's mask on its own frame, without a learned model (the ``flow`` backend's start).
+
+- a mask prompt is taken as it is;
+- a box runs OpenCV's GrabCut inside it (points, if any, are fixed as object / not object);
+- points alone first grow a region from the positive points over pixels continuous in depth
+  (when there is depth) and close in colour, never past a negative point's colour cluster;
+  GrabCut then runs in that region's box, widened by half its size.
+
+The connected part holding the positive points (or the largest part) is kept.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.perception.base import ObjectPrompt
+
+GRABCUT_ITERATIONS = 5
+SEED_COLOR_TOL = 35
+SEED_DEPTH_STEP_M = 0.006
+MAX_SHARE = 0.25  # a points-only region stops at this share of the image
+
+
+def prompt_mask(prompt: ObjectPrompt, rgb: np.ndarray, depth: np.ndarray | None, where: str = "prompt") -> np.ndarray:
+    """``bool (H, W)``: the object's pixels on ``prompt.frame`` (``rgb``, ``depth`` of that frame)."""
+    if prompt.mask is not None:
+        mask = prompt.mask.astype(bool)
+    elif prompt.box is not None:
+        mask = _grabcut(prompt, rgb)
+    else:
+        seeded = _seeded(prompt, rgb, depth)
+        mask = _grabcut(prompt, rgb, _widened_box(seeded, rgb.shape[:2]))
+    mask = _keep_prompted_part(mask, prompt)
+    if not mask.any():
+        raise InputError("the prompt selects no pixels (move the points onto the object or widen the box)", where)
+    return mask
+
+
+def _points(prompt: ObjectPrompt, positive: bool) -> np.ndarray:
+    if prompt.points is None:
+        return np.zeros((0, 2), np.int64)
+    keep = np.asarray(prompt.labels) == (1 if positive else 0)
+    return np.round(np.asarray(prompt.points)[keep]).astype(np.int64)
+
+
+def _widened_box(mask: np.ndarray, shape: tuple[int, int], grow: float = 0.5, min_px: int = 10
+                 ) -> tuple[int, int, int, int]:
+    h, w = shape
+    ys, xs = np.nonzero(mask)
+    x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+    dx, dy = max(min_px, int(grow * (x1 - x0))), max(min_px, int(grow * (y1 - y0)))
+    return max(0, x0 - dx), max(0, y0 - dy), min(w, x1 + dx), min(h, y1 + dy)
+
+
+def _grabcut(prompt: ObjectPrompt, rgb: np.ndarray, box: tuple[float, float, float, float] | None = None
+             ) -> np.ndarray:
+    h, w = rgb.shape[:2]
+    x0, y0, x1, y1 = (int(round(v)) for v in (box or prompt.box))
+    gc = np.full((h, w), cv2.GC_BGD, np.uint8)
+    gc[y0:y1, x0:x1] = cv2.GC_PR_FGD
+    for x, y in _points(prompt, True):
+        cv2.circle(gc, (int(x), int(y)), 2, int(cv2.GC_FGD), -1)
+    for x, y in _points(prompt, False):
+        cv2.circle(gc, (int(x), int(y)), 2, int(cv2.GC_BGD), -1)
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(0)  # GrabCut's colour models start from k-means: make it reproducible
+    bgr = np.ascontiguousarray(rgb[..., ::-1])
+    try:
+        cv2.grabCut(bgr, gc, None, bgd, fgd, GRABCUT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:  # a box of one colour: no background model to fit
+        return gc == cv2.GC_PR_FGD
+    return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
+
+
+def _seeded(prompt: ObjectPrompt, rgb: np.ndarray, depth: np.ndarray | None) -> np.ndarray:
+    h, w = rgb.shape[:2]
+    img = rgb.astype(np.float32)
+    seeds = _points(prompt, True)
+    palette = img[seeds[:, 1], seeds[:, 0]]
+    negatives = _points(prompt, False)
+    avoid = img[negatives[:, 1], negatives[:, 0]] if len(negatives) else np.zeros((0, 3), np.float32)
+    close = np.abs(img[..., None, :] - palette).max(axis=-1).min(axis=-1) < SEED_COLOR_TOL
+    if len(avoid):
+        own = np.abs(img[..., None, :] - palette).max(axis=-1).min(axis=-1)
+        close &= own < np.abs(img[..., None, :] - avoid).max(axis=-1).min(axis=-1)
+    mask = np.zeros((h, w), bool)
+    mask[seeds[:, 1], seeds[:, 0]] = True
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(max(h, w)):
+        ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask & close
+        if depth is not None:
+            mean = cv2.blur(np.where(mask, depth, 0).astype(np.float32), (3, 3))
+            share = cv2.blur(mask.astype(np.float32), (3, 3))
+            ring &= (depth > 0) & (np.abs(depth - mean / np.maximum(share, 1e-6)) < SEED_DEPTH_STEP_M)
+        if not ring.any() or mask.mean() > MAX_SHARE:
+            break
+        mask |= ring
+    return mask
+
+
+def _keep_prompted_part(mask: np.ndarray, prompt: ObjectPrompt) -> np.ndarray:
+    n, parts = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    if n <= 2:
+        return mask
+    seeds = _points(prompt, True)
+    ids = {int(parts[y, x]) for x, y in seeds} - {0}
+    if not ids:
+        sizes = np.bincount(parts.ravel(), minlength=n)
+        sizes[0] = 0
+        ids = {int(sizes.argmax())}
+    return np.isin(parts, list(ids))

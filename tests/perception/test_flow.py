@@ -1,0 +1,73 @@
+"""The weight-free ``flow`` tracker on a recorded sim demo (build_bridge, 160x120): masks from
+first-frame prompts kept through the whole episode, including while a box is in the gripper.
+At this test resolution a box is about 6x6 px; the 0.8 target is measured at the simulator's
+640x480 by ``benchmarks/segment_iou.py``."""
+
+import numpy as np
+import pytest
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.perception import make_segmenter
+from r2rdreamer.perception.base import ObjectPrompt
+from r2rdreamer.perception.quality import IoUReport
+from r2rdreamer.perception.video import VideoInput
+
+
+def _track(episode, robot, prompts):
+    video = VideoInput.from_episode(episode, robot=robot)
+    seg = make_segmenter("flow")
+    session = seg.start(video)
+    for p in prompts:
+        seg.add_prompt(session, p)
+    report = IoUReport(dict(episode.object_names))
+    frames = list(seg.propagate(session))
+    for f in frames:
+        report.add(f.labels, episode.cameras["front"].mask(f.t))
+    return frames, report
+
+
+def test_flow_keeps_every_object_through_the_episode(sim_demo):
+    episode, robot = sim_demo
+    m0 = episode.cameras["front"].mask(0)
+    frames, report = _track(episode, robot, [ObjectPrompt(i, n, 0, mask=m0 == i)
+                                             for i, n in episode.object_names.items()])
+    assert [f.t for f in frames] == list(range(episode.num_frames))
+    assert frames[0].labels.dtype == np.uint16 and set(frames[0].confidence) == set(episode.object_names)
+    assert report.mean() >= 0.75, report.lines()
+    assert min(report.mean(i) for i in episode.object_names) >= 0.55, report.lines()
+    moved = [i for i in episode.object_names if (m0 == i).any() and report.per_frame[i][-1] > 0.5]
+    assert moved  # objects are still found at the end
+
+
+def test_a_later_prompt_is_tracked_backward_to_frame_zero(sim_demo):
+    episode, robot = sim_demo
+    k = 20
+    mk = episode.cameras["front"].mask(k)
+    frames, report = _track(episode, robot, [ObjectPrompt(i, n, k, mask=mk == i)
+                                             for i, n in episode.object_names.items()])
+    assert [f.t for f in frames] == list(range(episode.num_frames))
+    assert all(report.per_frame[i][k] == 1.0 for i in episode.object_names)
+    early = np.mean([np.mean(report.per_frame[i][:k]) for i in episode.object_names])
+    assert early >= 0.75
+
+
+def test_box_prompts_and_bad_prompts(sim_demo):
+    episode, robot = sim_demo
+    m0 = episode.cameras["front"].mask(0)
+    seg = make_segmenter("flow")
+    session = seg.start(VideoInput.from_episode(episode, robot=robot))
+    ys, xs = np.nonzero(m0 == 1)
+    seg.add_prompt(session, ObjectPrompt(1, "a", 0, box=(xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)))
+    first = next(iter(seg.propagate(session)))
+    inter = ((first.labels == 1) & (m0 == 1)).sum() / ((first.labels == 1) | (m0 == 1)).sum()
+    assert inter > 0.8
+    with pytest.raises(InputError, match="outside the 160x120 image"):
+        seg.add_prompt(session, ObjectPrompt(2, "b", 0, points=np.array([[200.0, 5.0]]), labels=np.array([1])))
+    with pytest.raises(InputError, match="frame 999 outside"):
+        seg.add_prompt(session, ObjectPrompt(2, "b", 999, box=(0, 0, 5, 5)))
+    with pytest.raises(InputError, match="already 'a'"):
+        seg.add_prompt(session, ObjectPrompt(1, "other", 3, box=(0, 0, 5, 5)))
+    with pytest.raises(InputError, match="give points, a box or a mask"):
+        seg.add_prompt(session, ObjectPrompt(3, "c", 0))
+    with pytest.raises(InputError, match="no prompts"):
+        list(seg.propagate(seg.start(session.video)))
