@@ -18,3 +18,14 @@ def make_episode(seed: int = 0, frames: int = FRAMES, episode_id: str | None = N
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
     mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
     return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
+
+
+def sim_pairs(episode: Episode, root, *options: str):
+    """Write ``episode`` as a folder dataset under ``root`` and self-supervised completion pairs
+    from it (``completion pairs`` with ``options``); returns the pair folder."""
+    from r2rdreamer.cli import main
+    from r2rdreamer.io import write_dataset
+
+    write_dataset(iter([episode]), root / "src", "folder")
+    assert main(["completion", "pairs", str(root / "src"), "--out", str(root / "pairs"), *options]) == 0
+    return root / "pairs"

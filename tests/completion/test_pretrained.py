@@ -7,7 +7,6 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from r2rdreamer.cli import main
 from r2rdreamer.completion.base import CompletionContext
 from r2rdreamer.completion.wan.backend import WanCompletion
 from r2rdreamer.completion.wan.checkpoint import load
@@ -16,8 +15,8 @@ from r2rdreamer.completion.wan.model import PRESETS
 from r2rdreamer.completion.wan.sample import SamplerConfig
 from r2rdreamer.completion.wan.train import TrainConfig, train
 from r2rdreamer.errors import InputError
-from r2rdreamer.io import write_dataset
 from r2rdreamer.projection.render import ControlFrame
+from _helpers import sim_pairs
 
 WORDS = ["<pad>", "</s>", "<unk>", "put", "the", "pot", "on", "stove", "food", "in"]
 
@@ -49,12 +48,8 @@ def wan_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def pairs32(sim_demo, tmp_path_factory):
-    episode, _ = sim_demo
-    root = tmp_path_factory.mktemp("pairs32")
-    write_dataset(iter([episode]), root / "src", "folder")
-    assert main(["completion", "pairs", str(root / "src"), "--out", str(root / "pairs"), "--num", "2", "--frames",
-                 "5", "--size", "32x32"]) == 0
-    return root / "pairs"
+    return sim_pairs(sim_demo[0], tmp_path_factory.mktemp("pairs32"), "--num", "2", "--frames", "5", "--size",
+                     "32x32")
 
 
 def _inputs(seed=0):

@@ -10,18 +10,15 @@ from r2rdreamer.cli import main
 from r2rdreamer.completion.wan.checkpoint import load
 from r2rdreamer.completion.wan.train import TrainConfig, train
 from r2rdreamer.io import write_dataset
+from _helpers import sim_pairs
 
 SMALL = {"num_layers": 1, "num_attention_heads": 2, "attention_head_dim": 16, "ffn_dim": 32}
 
 
 @pytest.fixture(scope="module")
 def pairs(sim_demo, tmp_path_factory):
-    episode, _ = sim_demo
-    root = tmp_path_factory.mktemp("pairs")
-    write_dataset(iter([episode]), root / "src", "folder")
-    assert main(["completion", "pairs", str(root / "src"), "--out", str(root / "pairs"), "--num", "6", "--frames",
-                 "5", "--size", "32x24", "--previews", "1"]) == 0
-    return root / "pairs"
+    return sim_pairs(sim_demo[0], tmp_path_factory.mktemp("pairs"), "--num", "6", "--frames", "5", "--size",
+                     "32x24", "--previews", "1")
 
 
 def test_training_saves_checkpoints_and_resumes_to_the_same_losses(pairs, tmp_path):
