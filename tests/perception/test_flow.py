@@ -71,3 +71,16 @@ def test_box_prompts_and_bad_prompts(sim_demo):
         seg.add_prompt(session, ObjectPrompt(3, "c", 0))
     with pytest.raises(InputError, match="no prompts"):
         list(seg.propagate(seg.start(session.video)))
+
+
+def test_an_object_prompted_later_joins_while_the_others_keep_being_tracked(sim_demo):
+    episode, robot = sim_demo
+    cam = episode.cameras["front"]
+    ids = list(episode.object_names)
+    first, late = ids[:-1], ids[-1]
+    prompts = [ObjectPrompt(i, episode.object_names[i], 0, mask=cam.mask(0) == i) for i in first]
+    prompts.append(ObjectPrompt(late, episode.object_names[late], 10, mask=cam.mask(10) == late))
+    frames, report = _track(episode, robot, prompts)
+    assert not (frames[9].labels == late).any() and report.per_frame[late][10] == 1.0
+    for i in first:  # stepped through the prompt frame like any other
+        assert np.mean(report.per_frame[i][8:13]) > 0.7

@@ -87,19 +87,18 @@ class FlowSegmenter(Segmenter):
             rgb = video.rgb[t]
             depth = video.depth[t] if video.depth is not None else None
             robot = video.robot_pixels(t, depth)
-            prompts = session.prompts.get(t, [])
-            if prev is None or prompts:
-                labels = np.zeros(rgb.shape[:2], np.uint16) if labels is None else labels
-                for p in prompts:
-                    mask = prompt_mask(p, rgb, depth, f"prompt for {p.name!r} on frame {t}")
-                    labels[labels == p.object_id] = 0
-                    labels[mask] = p.object_id
-                    tracks[p.object_id] = self._template(video, t, mask & ~robot, rgb, depth)
-                if background is None and depth is not None:
-                    background = Background.at(depth, rgb, labels > 0, robot)
-                conf = {i: 1.0 if any(p.object_id == i for p in prompts) else tracks[i].fit for i in tracks}
+            if prev is None:
+                labels, conf = np.zeros(rgb.shape[:2], np.uint16), {}
             else:
                 labels, conf = self._step(video, prev, t, tracks, labels, rgb, depth, robot, background, dis, rng)
+            for p in session.prompts.get(t, []):  # (re-)anchor the prompted objects here
+                mask = prompt_mask(p, rgb, depth, f"prompt for {p.name!r} on frame {t}")
+                labels[labels == p.object_id] = 0
+                labels[mask] = p.object_id
+                tracks[p.object_id] = self._template(video, t, mask & ~robot, rgb, depth)
+                conf[p.object_id] = 1.0
+            if background is None and depth is not None:
+                background = Background.at(depth, rgb, labels > 0, robot)
             prev = (t, rgb, depth, robot)
             yield SegmentFrame(t, labels.copy(), conf)
 
