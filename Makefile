@@ -8,6 +8,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export HF_HUB_OFFLINE := 1
 export HF_DATASETS_OFFLINE := 1
+# sam2's optional CUDA extension only speeds up mask post-processing; skip compiling it.
+export SAM2_BUILD_CUDA := 0
 
 .PHONY: install demo test clean
 

@@ -37,6 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help="the new dataset, with the masks")
     p.add_argument("--format", choices=FORMATS, default=None, help="output format (default: the source's)")
     p.add_argument("--backend", choices=BACKENDS, default="flow")
+    p.add_argument("--sam2-checkpoint", type=Path, default=None, help="sam2: the checkpoint (.pt)")
+    p.add_argument("--sam2-config", default="sam2_hiera_t.yaml", help="sam2: the model config (sam2_hiera_t/s/b+/l.yaml)")
     p.add_argument("--camera", default=None, help="the camera to segment (default: the prompts' or the first)")
     p.add_argument("--preview", type=Path, default=None, help="write overlay videos (one mp4 per episode) here")
     p.add_argument("--truth", action="store_true", help="score against the source's own masks (simulator data)")
@@ -49,9 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_segment(args: argparse.Namespace) -> int:
-    reader = open_source(args, args.src)
     if args.first_frame is not None:
-        return _first_frame(args, reader)
+        return _first_frame(args, open_source(args, args.src))
     if args.prompts is None and args.backend != "given":
         raise InputError("give --prompts (or --first-frame OUT.png to see the pixel grid first)", "--prompts")
     if args.out is None and not args.truth:
@@ -61,7 +62,9 @@ def run_segment(args: argparse.Namespace) -> int:
     if args.report is not None and not args.truth:
         raise InputError("needs --truth", "--report")
     prompts = load_prompts(args.prompts) if args.prompts else None
-    segmenter = make_segmenter(args.backend)
+    options = {"checkpoint": args.sam2_checkpoint, "config": args.sam2_config} if args.backend == "sam2" else {}
+    segmenter = make_segmenter(args.backend, **options)
+    reader = open_source(args, args.src)
     scratch = args.out.parent / f".{args.out.name}.segment" if args.out else None
     reports: dict[str, IoUReport] = {}
     episodes = _segmented(args, reader, segmenter, prompts, scratch, reports)

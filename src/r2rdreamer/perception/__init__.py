@@ -1,11 +1,11 @@
-"""Perception for real data: object segmentation and tracking (``given``, ``flow``)."""
+"""Perception for real data: object segmentation and tracking (``given``, ``flow``, ``sam2``)."""
 
 from __future__ import annotations
 
 from r2rdreamer.errors import InputError
 from r2rdreamer.perception.base import ObjectPrompt, Segmenter, SegmentFrame, Session
 
-BACKENDS = ("flow", "given")
+BACKENDS = ("flow", "given", "sam2")
 
 
 def make_segmenter(name: str, **options) -> Segmenter:
@@ -18,6 +18,10 @@ def make_segmenter(name: str, **options) -> Segmenter:
         from r2rdreamer.perception.given import GivenSegmenter
 
         return GivenSegmenter()
+    if name == "sam2":
+        from r2rdreamer.perception.sam2 import Sam2Segmenter
+
+        return Sam2Segmenter(**options)
     raise InputError(f"unknown segmentation backend {name!r} ({', '.join(BACKENDS)})", "--backend")
 
 
