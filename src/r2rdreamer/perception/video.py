@@ -77,13 +77,8 @@ class VideoInput:
         w, h = self.size
         if self.robot is None or self.K is None:
             return np.zeros((h, w), bool)
-        from r2rdreamer.geometry.camera import transform_points
-        from r2rdreamer.geometry.se3 import invert
-        from r2rdreamer.geometry.zbuffer import splat
-
         depth = self.depth[t] if depth is None and self.depth is not None else depth
-        surface = self.robot.surface_points(self.joints[t], float(self.gripper[t]))
-        model = splat(transform_points(invert(self.T_world_cam[t]), surface.points), self.K, (w, h), radius=1)
+        model = self._robot_splat(t)
         if depth is None:
             return model.hit
         near = np.abs(depth - model.depth) < ROBOT_DEPTH_TOL_M
@@ -96,6 +91,22 @@ class VideoInput:
         front = cv2.erode(front, np.ones((k, k), np.uint8))  # nearest arm depth around each pixel
         wide = np.isfinite(front) & ~(depth < front - IN_FRONT_M)
         return robot | wide
+
+    def robot_depth(self, t: int) -> np.ndarray:
+        """``float32 (H, W)``: the arm's depth rendered from its model at frame ``t`` (m; 0
+        where it is not; the arm's own z-buffer, blind to what may stand in front of it)."""
+        if self.robot is None or self.K is None:
+            raise InputError("the robot's depth needs its model and the camera's calibration")
+        model = self._robot_splat(t)
+        return np.where(model.hit, model.depth, 0.0).astype(np.float32)
+
+    def _robot_splat(self, t: int):
+        from r2rdreamer.geometry.camera import transform_points
+        from r2rdreamer.geometry.se3 import invert
+        from r2rdreamer.geometry.zbuffer import splat
+
+        surface = self.robot.surface_points(self.joints[t], float(self.gripper[t]))
+        return splat(transform_points(invert(self.T_world_cam[t]), surface.points), self.K, self.size, radius=1)
 
     def T_world_ee(self, t: int) -> np.ndarray | None:
         """``(4, 4)`` the end effector at frame ``t`` (world = robot base), or None."""
