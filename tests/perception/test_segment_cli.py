@@ -45,6 +45,17 @@ def test_segment_writes_masks_that_augment_runs_on(unmasked, tmp_path, capsys):
     assert open_dataset(tmp_path / "aug" / "dataset").episode(0).num_frames > 0
 
 
+def test_augment_segments_a_source_without_masks_given_a_prompts_file(unmasked, tmp_path):
+    out = tmp_path / "run"
+    assert main(["augment", str(unmasked / "src"), "--out", str(out), "--prompts", str(unmasked / "prompts.yaml"),
+                 "--num", "1", "--quiet", "--previews", "0"]) == 0
+    assert open_dataset(out / "dataset").episode(0).num_frames > 0
+    assert not list(tmp_path.glob(".run.source-*"))  # the masked source is removed once the run is done
+    assert main(["augment", str(unmasked / "src"), "--out", str(tmp_path / "bad"), "--prompts",
+                 str(tmp_path / "none.yaml"), "--quiet"]) == 2
+    assert not (tmp_path / "bad").exists()
+
+
 def test_truth_report_matches_objects_by_name(unmasked, tmp_path, capsys):
     report = tmp_path / "iou.json"
     assert main(["segment", str(unmasked / "truth"), "--prompts", str(unmasked / "prompts.yaml"), "--truth",

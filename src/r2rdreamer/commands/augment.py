@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import shutil
 import sys
 import time
 from collections import Counter
@@ -43,6 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--save-control", action="store_true", help="also write the control video and hole mask")
     p.add_argument("--previews", type=int, default=None, help="preview videos per run (default 3)")
     p.add_argument("--urdf", type=Path, default=None, help="the arm's URDF, if the dataset's path is not valid here")
+    p.add_argument("--prompts", type=Path, default=None,
+                   help="segment the source first from this prompts file (flow tracker; see docs/perception.md)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(handler=run_augment)
 
@@ -82,10 +86,19 @@ def run_augment(args: argparse.Namespace) -> int:
     config = _config(args)
     completion_from_config(args.completion, config.completion)  # a bad backend is refused before anything is written
     reader = open_source(args, args.src)
+    key_source = {"source": str(args.src.resolve())}
+    if args.prompts is not None:  # the source gets its masks first, next to the run directory
+        from r2rdreamer.commands.segment import segment_dataset
+
+        key_source["prompts"] = hashlib.sha256(args.prompts.read_bytes()).hexdigest() if args.prompts.is_file() else ""
+        masked = args.out.parent / f".{args.out.name}.source-{key_source['prompts'][:12]}"
+        args.src = segment_dataset(args.src, reader, args.prompts, masked, quiet=args.quiet)
+        args.from_format = None
+        reader = open_source(args, args.src)
     indices = _indices(args.episodes, len(reader))
     for i in indices:  # every bad source is reported before anything is written
         check_source(reader.episode(i), config, f"{args.src}: episode {i}")
-    key = {"source": str(args.src.resolve()), "episodes": indices, "num": args.num, "seed": args.seed,
+    key = {**key_source, "episodes": indices, "num": args.num, "seed": args.seed,
            "completion": args.completion, "config": config.digest(), "tool_version": __version__}
     run = RunDir(args.out, key, config.output.format)
     if not run.open():
@@ -119,6 +132,8 @@ def run_augment(args: argparse.Namespace) -> int:
     report = _report(args, config, results)
     n = run.finish(report["episodes"], report)
     _check_produced(report, run)
+    if args.prompts is not None:
+        shutil.rmtree(args.src, ignore_errors=True)  # the masked source is rebuilt from the prompts if asked again
     print(f"wrote {n} augmented episodes ({report['requested']} requested, {report['attempts']} candidates) to "
           f"{run.dataset} in {time.perf_counter() - t_start:.0f} s; previews in {run.previews}; report {run.report}")
     return 0

@@ -80,6 +80,19 @@ def run_segment(args: argparse.Namespace) -> int:
     return 0
 
 
+def segment_dataset(src: Path, reader, prompts_path: Path, out: Path, backend: str = "flow",
+                    quiet: bool = True) -> Path:
+    """Write ``reader``'s episodes with masks from ``prompts_path`` to ``out`` (the ``augment
+    --prompts`` step); an ``out`` already there is a finished one (written atomically) and kept."""
+    if out.exists():
+        return out
+    prompts = load_prompts(prompts_path)
+    args = argparse.Namespace(src=src, camera=None, truth=False, preview=None, quiet=quiet)
+    scratch = out.parent / f".{out.name}.segment"
+    write_dataset(_segmented(args, reader, make_segmenter(backend), prompts, scratch, {}), out, reader.format_name)
+    return out
+
+
 def _segmented(args, reader, segmenter, prompts: PromptFile | None, scratch: Path,
                reports: dict[str, IoUReport]) -> Iterator[Episode]:
     from r2rdreamer.robot.model import robot_model
