@@ -29,3 +29,18 @@ def sim_pairs(episode: Episode, root, *options: str):
     write_dataset(iter([episode]), root / "src", "folder")
     assert main(["completion", "pairs", str(root / "src"), "--out", str(root / "pairs"), *options]) == 0
     return root / "pairs"
+
+
+def tiny_depth_model(path):
+    """Save a tiny random Depth Anything (transformers' classes) and its image processor to ``path``."""
+    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
+
+    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=4, num_attention_heads=2, intermediate_size=64,
+                            image_size=70, patch_size=14, out_features=["stage1", "stage2", "stage3", "stage4"],
+                            reshape_hidden_states=False)
+    DepthAnythingForDepthEstimation(DepthAnythingConfig(
+        backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 16, 16, 16], fusion_hidden_size=16,
+        head_hidden_size=8, patch_size=14)).save_pretrained(path)
+    DPTImageProcessor(size={"height": 70, "width": 70}, keep_aspect_ratio=True, ensure_multiple_of=14).save_pretrained(
+        path)
+    return path

@@ -8,6 +8,7 @@ import pytest
 from r2rdreamer.errors import InputError
 from r2rdreamer.perception.depth import DepthEstimator, align_to_robot, fill_holes
 from r2rdreamer.perception.video import VideoInput
+from _helpers import tiny_depth_model
 
 
 def _table(episode, t):
@@ -61,16 +62,7 @@ def test_small_holes_are_filled_and_large_ones_left(sim_demo):
 
 
 def test_a_depth_model_from_a_local_folder(tmp_path):
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
-
-    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=4, num_attention_heads=2, intermediate_size=64,
-                            image_size=70, patch_size=14, out_features=["stage1", "stage2", "stage3", "stage4"],
-                            reshape_hidden_states=False)
-    DepthAnythingForDepthEstimation(DepthAnythingConfig(
-        backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 16, 16, 16], fusion_hidden_size=16,
-        head_hidden_size=8, patch_size=14)).save_pretrained(tmp_path / "da")
-    DPTImageProcessor(size={"height": 70, "width": 70}, keep_aspect_ratio=True, ensure_multiple_of=14).save_pretrained(
-        tmp_path / "da")
+    tiny_depth_model(tmp_path / "da")
     out = DepthEstimator(tmp_path / "da", device="cpu")(np.zeros((48, 64, 3), np.uint8))
     assert out.shape == (48, 64) and out.dtype == np.float32 and np.isfinite(out).all()
     with pytest.raises(InputError, match="not a depth-estimation model folder"):

@@ -11,6 +11,7 @@ import pytest
 from r2rdreamer.cli import main
 from r2rdreamer.frames import ArrayFrames
 from r2rdreamer.io import open_dataset, write_dataset
+from _helpers import tiny_depth_model
 
 
 @pytest.fixture(scope="module")
@@ -36,17 +37,9 @@ def test_fill_holes_writes_a_dataset_with_the_drop_outs_filled(holed, sim_demo):
 
 
 def test_estimate_aligns_on_the_robot(holed, sim_demo, tmp_path, monkeypatch, capsys):
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessor
-
     from r2rdreamer.perception.depth import DepthEstimator
 
-    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=4, num_attention_heads=2, intermediate_size=64,
-                            image_size=70, patch_size=14, out_features=["stage1", "stage2", "stage3", "stage4"],
-                            reshape_hidden_states=False)
-    DepthAnythingForDepthEstimation(DepthAnythingConfig(
-        backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 16, 16, 16], fusion_hidden_size=16,
-        head_hidden_size=8, patch_size=14)).save_pretrained(tmp_path / "da")
-    DPTImageProcessor(size={"height": 70, "width": 70}).save_pretrained(tmp_path / "da")
+    tiny_depth_model(tmp_path / "da")
     episode = sim_demo[0]
     cam = episode.cameras["front"]
     truth = {hashlib.sha1(np.ascontiguousarray(cam.rgb[t]).tobytes()).hexdigest(): cam.depth[t]
