@@ -18,7 +18,7 @@ from r2rdreamer.errors import InputError
 
 COMMAND_MODULES = ("r2rdreamer.commands.dataset", "r2rdreamer.commands.plan", "r2rdreamer.commands.augment",
                    "r2rdreamer.commands.score", "r2rdreamer.commands.sim", "r2rdreamer.commands.demo",
-                   "r2rdreamer.commands.completion", "r2rdreamer.commands.segment", "r2rdreamer.commands.depth")
+                   "r2rdreamer.commands.completion", "r2rdreamer.commands.segment", "r2rdreamer.commands.depth", "r2rdreamer.commands.policy")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 
@@ -29,6 +28,7 @@ from r2rdreamer.completion.wan.lora import add_lora, lora_parameters
 from r2rdreamer.completion.wan.loss import noised, weighted_flow_matching
 from r2rdreamer.completion.wan.pairs import load_pair
 from r2rdreamer.errors import InputError
+from r2rdreamer.plots import loss_plot
 
 
 @dataclass(frozen=True)
@@ -93,28 +93,6 @@ def _parameters(cm: CompletionModel, config: TrainConfig) -> list[torch.nn.Param
         p.data = p.data.float()
         p.requires_grad_(True)
     return params
-
-
-def loss_plot(losses: list[float], path: Path, size: tuple[int, int] = (640, 360)) -> None:
-    """The loss curve (raw in grey, running mean in blue, log scale) as a PNG."""
-    w, h = size
-    img = np.full((h, w, 3), 255, np.uint8)
-    if len(losses) > 1:
-        y = np.log10(np.maximum(np.asarray(losses, np.float64), 1e-8))
-        k = max(1, len(y) // 50)
-        smooth = np.convolve(y, np.ones(k) / k, mode="valid")
-        lo, hi = float(y.min()), float(y.max()) + 1e-9
-
-        def pts(v: np.ndarray, offset: int) -> np.ndarray:
-            xs = 40 + (np.arange(len(v)) + offset) * (w - 60) / max(1, len(y) - 1)
-            ys = h - 30 - (v - lo) * (h - 60) / (hi - lo)
-            return np.stack([xs, ys], 1).astype(np.int32)
-
-        cv2.polylines(img, [pts(y, 0)], False, (190, 190, 190), 1)
-        cv2.polylines(img, [pts(smooth, k // 2)], False, (200, 80, 20), 2)
-        cv2.putText(img, f"log10 loss {hi:.2f} .. {lo:.2f}, {len(y)} steps", (40, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                    (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
 
 
 def train(config: TrainConfig, log=print) -> CompletionModel:

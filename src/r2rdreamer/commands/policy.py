@@ -1,0 +1,62 @@
+"""``r2rdreamer policy train`` (lerobot's Diffusion Policy on one of our datasets) and
+``r2rdreamer policy eval`` (closed-loop rollouts on a sim task's held-out configurations)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from r2rdreamer.configs import from_mapping
+from r2rdreamer.errors import InputError
+from r2rdreamer.io.metadata import load_structured_file
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("policy", help="train a policy on a dataset and evaluate it in the simulator")
+    psub = p.add_subparsers(dest="policy_command", required=True, parser_class=type(p))
+    t = psub.add_parser("train", help="train lerobot's Diffusion Policy on a LeRobot dataset")
+    t.add_argument("dataset", type=Path)
+    t.add_argument("--out", type=Path, required=True)
+    t.add_argument("--config", type=Path, default=None, help="YAML/JSON PolicyTrainConfig")
+    t.add_argument("--preset", default=None, help="cpu (default) or standard")
+    t.add_argument("--steps", type=int, default=None)
+    t.add_argument("--minutes", type=float, default=None)
+    t.add_argument("--seed", type=int, default=None)
+    t.set_defaults(handler=run_train)
+    e = psub.add_parser("eval", help="roll a trained policy out on a sim task's 32 held-out configurations")
+    e.add_argument("run", type=Path)
+    e.add_argument("--task", default=None, help="default: the task the training data came from")
+    e.add_argument("--trials", type=int, default=None, help="the first N held-out configurations (default: all 32)")
+    e.add_argument("--max-steps", type=int, default=None, help="control steps per trial (default: 1.5 x the "
+                                                                 "longest training episode)")
+    e.add_argument("--videos", type=int, default=2)
+    e.add_argument("--out", type=Path, default=None, help="folder for eval.json and rollout videos (default RUN/eval)")
+    e.set_defaults(handler=run_eval)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from r2rdreamer.policy.config import PolicyTrainConfig
+    from r2rdreamer.policy.train import train_policy
+
+    data = load_structured_file(args.config) if args.config else {}
+    for key in ("preset", "steps", "minutes", "seed"):
+        if getattr(args, key) is not None:
+            data[key] = getattr(args, key)
+    try:
+        config = from_mapping(PolicyTrainConfig, data, "")
+    except ValueError as err:
+        raise InputError(str(err), str(args.config or "policy train")) from None
+    run = train_policy(args.dataset, args.out, config)
+    print(f"trained Diffusion Policy ({config.preset}) -> {run}")
+    return 0
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from r2rdreamer.policy.rollout import evaluate
+
+    if args.trials is not None and not 1 <= args.trials <= 32:
+        raise InputError("must be in 1..32 (the task's held-out configurations)", "--trials")
+    report = evaluate(args.run, args.task, args.trials, args.videos, args.out or args.run / "eval", args.max_steps)
+    print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
+    return 0

@@ -1,0 +1,123 @@
+"""Closed-loop evaluation of a trained policy in the simulator (``r2rdreamer policy eval``).
+
+Each trial resets the task to one of its 32 held-out configurations (``Task.evaluation_set``:
+outside every object's source region), then at every control step renders the training camera
+at the training resolution, feeds the image and the arm's state (joints + gripper, as the
+dataset stores them) to the policy, decodes its action with the dataset's action layout and
+steps the simulator. Success is the task's own check on the simulator state at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from r2rdreamer.errors import InputError
+
+HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
+
+
+@dataclass(frozen=True)
+class Trial:
+    index: int
+    success: bool
+    reason: str
+    steps: int
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps}
+
+
+def load_run(run: Path):
+    """The policy, its processors and ``run.json`` of a ``policy train`` folder."""
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    run = Path(run)
+    if not (run / "run.json").is_file() or not (run / "policy").is_dir():
+        raise InputError("not a policy run (needs run.json and policy/: write one with `r2rdreamer policy train`)",
+                         str(run))
+    meta = json.loads((run / "run.json").read_text())
+    policy = DiffusionPolicy.from_pretrained(run / "policy")
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(run / "policy"))
+    return policy.eval(), pre, post, meta
+
+
+def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
+             out_dir: Path | None = None, max_steps: int | None = None) -> dict:
+    """Roll the policy out on the task's held-out configurations; returns the report (also
+    written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given)."""
+    import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
+    from r2rdreamer.actions import ActionSpec
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.tasks import TASKS, make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    policy, pre, post, meta = load_run(run)
+    name = task_name or meta.get("task")
+    if name not in TASKS:
+        raise InputError(f"unknown task {name!r} (tasks: {', '.join(TASKS)})", "--task")
+    task = make_task(name)
+    camera = meta["camera_key"].removeprefix("observation.images.")
+    specs = tuple(c for c in DEFAULT_CAMERAS if c.name == camera)
+    if not specs:
+        raise InputError(f"the policy sees camera {camera!r}, which the simulator does not have", str(run))
+    h, w = meta["image_hw"]
+    env = TabletopEnv(task, specs, (w, h))
+    spec = ActionSpec.from_dict(meta["action_spec"])
+    configs = task.evaluation_set()[: trials or None]
+    limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
+    results, device = [], policy.config.device
+    try:
+        for i, poses in enumerate(configs):
+            frames = [] if out_dir is not None and i < videos else None
+            results.append(_trial(env, policy, pre, post, spec, meta["camera_key"], camera, i, poses, limit, frames))
+            if frames:
+                _video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
+    finally:
+        env.close()
+    successes = sum(r.success for r in results)
+    report = {"task": name, "run": str(run), "trials": len(results), "successes": successes,
+              "success_rate": successes / max(len(results), 1), "max_steps": limit, "device": str(device),
+              "per_trial": [r.to_dict() for r in results]}
+    if out_dir is not None:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(out_dir) / "eval.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
+def _trial(env, policy, pre, post, spec, key, camera, index, poses, limit, frames) -> Trial:
+    env.reset(poses)
+    policy.reset()
+    gripper = 0.0
+    for step in range(limit):
+        rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
+        if frames is not None:
+            frames.append(rgb)
+        state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
+        obs = {key: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0, "observation.state": torch.from_numpy(state)}
+        with torch.inference_mode():
+            action = post(policy.select_action(pre(obs)))
+        T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
+        gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
+        env.step(T[0], gripper)
+        if step % 10 == 9 and gripper < 0.5 and env.success()[0]:  # solved, and the object let go
+            return Trial(index, True, "solved", step + 1)
+    ok, reason = env.success()
+    return Trial(index, ok, reason, limit)
+
+
+def _video(path: Path, frames: list[np.ndarray], fps: float) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
+    for f in frames:
+        writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    writer.release()

@@ -1,0 +1,128 @@
+"""Train lerobot's Diffusion Policy on one of our LeRobot datasets, as a lerobot user would.
+
+The dataset is read with lerobot's own ``LeRobotDataset`` (frames at the policy's
+``observation_delta_indices`` / ``action_delta_indices``), the policy is lerobot's
+``DiffusionPolicy`` with its pre/post-processors (normalisation from the dataset's stats), and
+the run folder is what lerobot writes (``policy/``: config, weights, processors) plus
+``run.json`` (what ``policy eval`` needs: camera, image size, action layout, episode length),
+``log.jsonl`` and ``loss.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.plots import loss_plot
+from r2rdreamer.policy.config import CROP, PRESETS, PolicyTrainConfig
+
+IMAGE_PREFIX = "observation.images."
+STATE_KEY = "observation.state"
+
+
+def _features(root: Path, camera: str | None):
+    from lerobot.configs.types import FeatureType
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    meta = LeRobotDatasetMetadata(f"local/{root.name}", root=root)
+    features = dataset_to_policy_features(meta.features)
+    cameras = [k for k in features if k.startswith(IMAGE_PREFIX)]
+    if not cameras:
+        raise InputError("has no camera feature (observation.images.*) to train on", str(root))
+    key = IMAGE_PREFIX + camera if camera else cameras[0]
+    if key not in features:
+        raise InputError(f"no camera {key!r} (have {', '.join(cameras)})", "--camera")
+    if STATE_KEY not in features or "action" not in features:
+        raise InputError("needs observation.state and action features", str(root))
+    inputs = {k: features[k] for k in (key, STATE_KEY)}
+    outputs = {k: f for k, f in features.items() if f.type is FeatureType.ACTION}
+    return meta, key, inputs, outputs
+
+
+def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyTrainConfig, device: str):
+    """lerobot's ``DiffusionConfig`` for the preset, with a crop of ``CROP`` of the image."""
+    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+
+    h, w = image_hw
+    settings = {**PRESETS[config.preset], "crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4),
+                **(config.overrides or {})}
+    try:
+        return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"bad Diffusion Policy setting: {err}", "overrides") from None
+
+
+def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print) -> Path:
+    """Train (``config.steps`` or ``config.minutes``); returns the run folder ``out``."""
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from r2rdreamer.io import open_dataset
+
+    dataset, out = Path(dataset), Path(out)
+    if not (dataset / "meta" / "info.json").is_file():
+        raise InputError("not a LeRobot dataset (meta/info.json)", str(dataset))
+    if out.exists():
+        raise InputError("already exists", str(out))
+    meta, key, inputs, outputs = _features(dataset, config.camera)
+    first = open_dataset(dataset).episode(0)
+    device = ("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device
+    image_hw = tuple(inputs[key].shape[1:])
+    cfg = diffusion_config(inputs, outputs, image_hw, config, device)
+    torch.manual_seed(config.seed)
+    policy = DiffusionPolicy(cfg).to(device).train()
+    pre, post = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    fps = meta.fps
+    deltas = {k: [i / fps for i in cfg.observation_delta_indices] for k in inputs}
+    deltas["action"] = [i / fps for i in cfg.action_delta_indices]
+    data = LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas, video_backend="pyav")
+    loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
+                                         generator=torch.Generator().manual_seed(config.seed), num_workers=0)
+    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=(0.95, 0.999), weight_decay=1e-6)
+    tmp = out.with_name(f".{out.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    losses: list[float] = []
+    t0, step = time.perf_counter(), 0
+    while step < config.steps:
+        for batch in loader:
+            loss, _ = policy.forward(pre(batch))
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), 10.0)
+            opt.step()
+            losses.append(float(loss.detach()))
+            step += 1
+            late = config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes
+            if step % config.save_every == 0 or step == config.steps or late:
+                log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f} ({time.perf_counter() - t0:.0f} s)")
+            if step >= config.steps or late:
+                break
+        if config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes:
+            break
+    policy.save_pretrained(tmp / "policy")
+    pre.save_pretrained(tmp / "policy")
+    post.save_pretrained(tmp / "policy")
+    task = (first.provenance.extra.get("sim") or {}).get("task")
+    lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
+    run = {"dataset": str(dataset.resolve()), "camera_key": key, "image_hw": list(image_hw), "fps": fps,
+           "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
+           "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),
+           "config": asdict(config)}
+    (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
+    (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
+    loss_plot(losses, tmp / "loss.png")
+    tmp.rename(out)
+    return out

@@ -1,0 +1,46 @@
+"""``policy train`` + ``policy eval`` end to end on a tiny budget: lerobot's Diffusion Policy
+trained for a few steps on one of our LeRobot datasets (read with lerobot's own dataset class),
+then rolled out in the simulator on held-out configurations (success is not asserted)."""
+
+import json
+
+import pytest
+
+from r2rdreamer.cli import main
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("policy")
+    assert main(["sim", "record", "--task", "build_bridge", "--episodes", "1", "--seed", "3", "--out",
+                 str(root / "src"), "--size", "64x64", "--cameras", "front", "--quiet"]) == 0
+    return root / "src"
+
+
+def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["policy", "train", str(dataset), "--out", str(run), "--steps", "3"]) == 0
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["camera_key"] == "observation.images.front" and meta["image_hw"] == [64, 64]
+    assert meta["task"] == "build_bridge" and meta["steps"] == 3
+    assert len((run / "log.jsonl").read_text().splitlines()) == 3 and (run / "loss.png").is_file()
+    assert (run / "policy" / "model.safetensors").is_file()
+    capsys.readouterr()
+    assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "1"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["trials"] == 2
+    report = json.loads((run / "eval" / "eval.json").read_text())
+    assert [t["index"] for t in report["per_trial"]] == [0, 1]
+    assert all(t["steps"] <= 12 and isinstance(t["success"], bool) for t in report["per_trial"])
+    assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
+
+
+def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):
+    for argv, message in [
+        (["policy", "train", str(tmp_path), "--out", str(tmp_path / "r")], "not a LeRobot dataset"),
+        (["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--preset", "huge"], "preset must be one of"),
+        (["policy", "eval", str(tmp_path)], "not a policy run"),
+        (["policy", "eval", str(tmp_path), "--trials", "40"], "must be in 1..32"),
+    ]:
+        assert main(argv) == 2, argv
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
