@@ -1,0 +1,170 @@
+"""The paper's Table 1 protocol in the simulator: does 1 source demo + R2RDreamer beat 1 demo?
+
+For each task, Diffusion Policy (`cpu` preset) is trained and evaluated closed-loop on the
+task's 32 held-out configurations for these cells:
+
+- `1`: one scripted source demo;
+- `1+aug`: that demo plus `--num` R2RDreamer demos augmented from it (classical completion);
+- `5`, `15`, `30`: that many scripted demos from the source region (the "human" baseline).
+
+Every cell's result is written to `OUT/cells/<task>_<cell>.json` as soon as it is done, and a
+cell with a result is skipped, so the table fills over several runs (`--tasks`, `--cells`).
+The table is printed in the paper's layout with 95% Wilson intervals (32 trials) and the
+`1+aug` minus `1` difference with its Newcombe interval.
+
+    .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
+        [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+CELLS = ("1", "1+aug", "5", "15", "30")
+
+
+def cli(*args: str) -> str:
+    done = subprocess.run([EXE, *args], capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
+    return done.stdout
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion ``k / n``."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def newcombe(k1: int, n1: int, k0: int, n0: int) -> tuple[float, float, float]:
+    """``p1 - p0`` and its 95% interval (Newcombe's hybrid score method)."""
+    p1, p0 = k1 / n1, k0 / n0
+    l1, u1 = wilson(k1, n1)
+    l0, u0 = wilson(k0, n0)
+    d = p1 - p0
+    return d, d - math.sqrt((p1 - l1) ** 2 + (u0 - p0) ** 2), d + math.sqrt((u1 - p1) ** 2 + (p0 - l0) ** 2)
+
+
+def subset(src: Path, dst: Path, count: int, extra: list[Path] = ()) -> Path:
+    """The first ``count`` episodes of ``src`` (plus every episode of ``extra``) as one LeRobot
+    dataset with RGB, state and action only (what the policy reads)."""
+    from r2rdreamer.io import open_dataset, write_dataset
+
+    def strip(ep):
+        cams = {k: dataclasses.replace(c, depth=None, masks=None) for k, c in ep.cameras.items()}
+        return dataclasses.replace(ep, cameras=cams)
+
+    def episodes():
+        reader = open_dataset(src)
+        for i in range(count):
+            yield strip(reader.episode(i))
+        for path in extra:
+            r = open_dataset(path)
+            for i in range(len(r)):
+                yield strip(r.episode(i))
+
+    if not dst.exists():
+        write_dataset(episodes(), dst, "lerobot")
+    return dst
+
+
+def run_cell(task: str, cell: str, root: Path, args) -> dict:
+    sources = root / "data" / f"{task}_sources"
+    if not sources.exists():
+        cli("sim", "record", "--task", task, "--episodes", "30", "--seed", str(args.seed), "--out", str(sources),
+            "--size", args.size, "--cameras", "front", "--quiet")
+    t0 = time.perf_counter()
+    if cell == "1+aug":
+        aug = root / "data" / f"{task}_aug{args.num}"
+        if not (aug / "dataset").exists():
+            cli("augment", str(sources), "--episodes", "0", "--out", str(aug), "--num", str(args.num), "--seed",
+                str(args.seed), "--workers", "2", "--previews", "0", "--quiet")
+        data = subset(sources, root / "data" / f"{task}_1+aug{args.num}", 1, [aug / "dataset"])
+    else:
+        data = subset(sources, root / "data" / f"{task}_{cell}", int(cell))
+    run = root / "runs" / f"{task}_{cell}"
+    if not run.exists():
+        shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
+        cli("policy", "train", str(data), "--out", str(run), "--steps", str(args.steps), "--seed", str(args.seed))
+    train_s = time.perf_counter() - t0
+    cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
+    report = json.loads((run / "eval" / "eval.json").read_text())
+    return {"task": task, "cell": cell, "successes": report["successes"], "trials": report["trials"],
+            "steps": args.steps, "num": args.num if cell == "1+aug" else None, "size": args.size,
+            "seconds": round(time.perf_counter() - t0), "train_seconds": round(train_s),
+            "finished": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def table(results: dict[tuple[str, str], dict], tasks: list[str]) -> str:
+    lines = ["| data | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 1) + "|"]
+    for cell in CELLS:
+        row = []
+        for task in tasks:
+            r = results.get((task, cell))
+            if r is None:
+                row.append("not run")
+                continue
+            lo, hi = wilson(r["successes"], r["trials"])
+            row.append(f"{100 * r['successes'] / r['trials']:.1f}% ({r['successes']}/{r['trials']}; "
+                       f"{100 * lo:.0f}-{100 * hi:.0f}%)")
+        label = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer"}.get(cell, f"{cell} source demos")
+        lines.append(f"| {label} | " + " | ".join(row) + " |")
+    diffs = []
+    for task in tasks:
+        a, b = results.get((task, "1+aug")), results.get((task, "1"))
+        if a and b:
+            d, lo, hi = newcombe(a["successes"], a["trials"], b["successes"], b["trials"])
+            diffs.append(f"{task}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
+    return "\n".join(lines) + ("\n\n1 source + R2RDreamer minus 1 source: " + "; ".join(diffs) if diffs else "")
+
+
+def main() -> None:
+    from r2rdreamer.sim.tasks import TASKS
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--tasks", default=",".join(TASKS))
+    ap.add_argument("--cells", default=",".join(CELLS))
+    ap.add_argument("--num", type=int, default=100, help="augmented demos in the 1+aug cell")
+    ap.add_argument("--steps", type=int, default=3000, help="policy training steps per cell")
+    ap.add_argument("--size", default="96x96")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
+    args = ap.parse_args()
+    tasks, cells = args.tasks.split(","), args.cells.split(",")
+    for c in cells:
+        if c not in CELLS:
+            raise SystemExit(f"unknown cell {c!r} ({', '.join(CELLS)})")
+    (args.out / "cells").mkdir(parents=True, exist_ok=True)
+    for task in tasks:
+        for cell in cells:
+            path = args.out / "cells" / f"{task}_{cell}.json"
+            if path.exists():
+                continue
+            result = run_cell(task, cell, args.out, args)
+            path.write_text(json.dumps(result, indent=1))
+            print(f"{task} {cell}: {result['successes']}/{result['trials']} in {result['seconds']} s", flush=True)
+    results = {}
+    for path in sorted((args.out / "cells").glob("*.json")):
+        r = json.loads(path.read_text())
+        results[r["task"], r["cell"]] = r
+    print(f"\nDiffusion Policy (cpu preset, {args.steps} steps, {args.size}), success on 32 held-out "
+          f"configurations:\n")
+    print(table(results, list(TASKS)))
+
+
+if __name__ == "__main__":
+    main()
