@@ -32,7 +32,7 @@ from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.perception.base import Segmenter, SegmentFrame, Session
 from r2rdreamer.perception.grow import Background, grow
 from r2rdreamer.perception.initial import prompt_mask
-from r2rdreamer.perception.rigid import Visibility, lift_pixels, ransac_rigid, visibility
+from r2rdreamer.perception.rigid import DEPTH_TOL_M, Visibility, lift_pixels, ransac_rigid, visibility
 from r2rdreamer.perception.video import VideoInput
 
 STATIC_BONUS = 0.02  # ties go to "not moving"
@@ -213,7 +213,8 @@ def _choose(tr: _Track, options: dict[str, np.ndarray], K, T_world_cam, frame) -
     return best[1], best[2]
 
 
-def _mask(vis: Visibility, depth: np.ndarray, robot: np.ndarray, tol: float = 0.015) -> tuple[np.ndarray, np.ndarray]:
+def _mask(vis: Visibility, depth: np.ndarray, robot: np.ndarray, tol: float = DEPTH_TOL_M
+          ) -> tuple[np.ndarray, np.ndarray]:
     """The posed template's pixels: its z-buffer (min-filtered over 3x3 to close splat gaps)
     where the measured depth agrees, off the arm. Returns the mask and the z-buffer (inf = none)."""
     zbuf = np.full(depth.shape, np.inf, np.float32)

@@ -81,9 +81,9 @@ def _seeded(prompt: ObjectPrompt, rgb: np.ndarray, depth: np.ndarray | None) -> 
     palette = img[seeds[:, 1], seeds[:, 0]]
     negatives = _points(prompt, False)
     avoid = img[negatives[:, 1], negatives[:, 0]] if len(negatives) else np.zeros((0, 3), np.float32)
-    close = np.abs(img[..., None, :] - palette).max(axis=-1).min(axis=-1) < SEED_COLOR_TOL
+    own = np.abs(img[..., None, :] - palette).max(axis=-1).min(axis=-1)
+    close = own < SEED_COLOR_TOL
     if len(avoid):
-        own = np.abs(img[..., None, :] - palette).max(axis=-1).min(axis=-1)
         close &= own < np.abs(img[..., None, :] - avoid).max(axis=-1).min(axis=-1)
     mask = np.zeros((h, w), bool)
     mask[seeds[:, 1], seeds[:, 0]] = True
