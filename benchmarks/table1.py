@@ -102,8 +102,9 @@ def run_cell(task: str, cell: str, root: Path, args) -> dict:
     train_s = time.perf_counter() - t0
     cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
     report = json.loads((run / "eval" / "eval.json").read_text())
+    rotation = json.loads((run / "run.json").read_text())["policy_action_spec"].get("rotation")
     return {"task": task, "cell": cell, "successes": report["successes"], "trials": report["trials"],
-            "steps": args.steps, "num": args.num if cell == "1+aug" else None, "size": args.size,
+            "steps": args.steps, "rotation": rotation, "num": args.num if cell == "1+aug" else None, "size": args.size,
             "seconds": round(time.perf_counter() - t0), "train_seconds": round(train_s),
             "finished": time.strftime("%Y-%m-%d %H:%M")}
 

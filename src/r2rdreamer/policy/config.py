@@ -29,6 +29,9 @@ class PolicyTrainConfig:
         batch, lr, seed: the optimiser's batch, learning rate and every random draw's seed.
         camera: the camera feature to train on (default: the dataset's first camera).
         device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``; save_every: checkpoint period.
+        rotation: the rotation encoding the policy learns for end-effector actions (``rot6d``,
+            continuous; ``axis_angle`` / ``quat_xyzw`` are the alternatives; ``None`` keeps the
+            dataset's), see ``r2rdreamer.policy.actions``.
     """
 
     preset: str = "cpu"
@@ -41,9 +44,12 @@ class PolicyTrainConfig:
     camera: str | None = None
     device: str = "auto"
     save_every: int = 500
+    rotation: str | None = "rot6d"
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         if self.steps < 1 or self.batch < 1 or self.save_every < 1:
             raise ValueError("steps, batch and save_every must be >= 1")
+        if self.rotation not in (None, "rot6d", "axis_angle", "quat_xyzw"):
+            raise ValueError(f"rotation must be rot6d, axis_angle, quat_xyzw or null, got {self.rotation!r}")

@@ -3,8 +3,8 @@
 Each trial resets the task to one of its 32 held-out configurations (``Task.evaluation_set``:
 outside every object's source region), then at every control step renders the training camera
 at the training resolution, feeds the image and the arm's state (joints + gripper, as the
-dataset stores them) to the policy, decodes its action with the dataset's action layout and
-steps the simulator. Success is the task's own check on the simulator state at the end.
+dataset stores them) to the policy, decodes its action with the policy's action layout
+(``rot6d`` by default, ``r2rdreamer.policy.actions``) and steps the simulator. Success is the task's own check on the simulator state at the end.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         raise InputError(f"the policy sees camera {camera!r}, which the simulator does not have", str(run))
     h, w = meta["image_hw"]
     env = TabletopEnv(task, specs, (w, h))
-    spec = ActionSpec.from_dict(meta["action_spec"])
+    spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
     configs = task.evaluation_set()[: trials or None]
     limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
     results, device = [], policy.config.device

@@ -4,7 +4,8 @@ The dataset is read with lerobot's own ``LeRobotDataset`` (frames at the policy'
 ``observation_delta_indices`` / ``action_delta_indices``), the policy is lerobot's
 ``DiffusionPolicy`` with its pre/post-processors (normalisation from the dataset's stats), and
 the run folder is what lerobot writes (``policy/``: config, weights, processors) plus
-``run.json`` (what ``policy eval`` needs: camera, image size, action layout, episode length),
+``run.json`` (what ``policy eval`` needs: camera, image size, the dataset's and the policy's
+action layouts, episode length),
 ``log.jsonl`` and ``loss.png``.
 """
 
@@ -15,7 +16,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ import torch
 
 from r2rdreamer.errors import InputError
 from r2rdreamer.plots import loss_plot
+from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, read_actions
 from r2rdreamer.policy.config import CROP, PRESETS, PolicyTrainConfig
 
 IMAGE_PREFIX = "observation.images."
@@ -80,14 +82,18 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     first = open_dataset(dataset).episode(0)
     device = ("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device
     image_hw = tuple(inputs[key].shape[1:])
+    actions = PolicyActions.make(first.action_spec, config.rotation)
+    outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
+    stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
     cfg = diffusion_config(inputs, outputs, image_hw, config, device)
     torch.manual_seed(config.seed)
     policy = DiffusionPolicy(cfg).to(device).train()
-    pre, post = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     fps = meta.fps
     deltas = {k: [i / fps for i in cfg.observation_delta_indices] for k in inputs}
     deltas["action"] = [i / fps for i in cfg.action_delta_indices]
-    data = LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas, video_backend="pyav")
+    data = ReencodedDataset(LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas,
+                                           video_backend="pyav"), actions)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
                                          generator=torch.Generator().manual_seed(config.seed), num_workers=0)
     opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=(0.95, 0.999), weight_decay=1e-6)
@@ -119,6 +125,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
     run = {"dataset": str(dataset.resolve()), "camera_key": key, "image_hw": list(image_hw), "fps": fps,
            "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
+           "policy_action_spec": actions.policy.to_dict(),
            "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),
            "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))

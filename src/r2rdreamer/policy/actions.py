@@ -1,0 +1,93 @@
+"""The policy's action target: the dataset's actions re-encoded with a continuous rotation.
+
+Our datasets store end-effector poses with an axis-angle rotation (``ActionSpec``). Axis-angle
+is discontinuous at a rotation of pi, which is where a top-down gripper lives: the same
+orientation is written ``+r`` in one demo and ``-r`` in another, and a regression target that
+averages the two points nowhere. The policy therefore learns (by default) the 6D rotation of
+Zhou et al. (``rot6d``: the first two columns of the rotation matrix, continuous everywhere),
+and its predictions are decoded with Gram-Schmidt at rollout time. Joint-space and unspecified
+actions pass through unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from r2rdreamer.actions import ActionSpec, RotationFormat
+from r2rdreamer.errors import InputError
+
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)  # the q01..q99 stats lerobot's quantile normalisers read
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyActions:
+    """Converts between a dataset's action layout and the policy's.
+
+    Attributes:
+        dataset: the layout the dataset's ``action`` column is written in.
+        policy: the layout the policy learns and predicts (``dataset`` with ``rotation``).
+    """
+
+    dataset: ActionSpec
+    policy: ActionSpec
+
+    @classmethod
+    def make(cls, dataset: ActionSpec, rotation: RotationFormat | None) -> "PolicyActions":
+        """``rotation=None`` keeps the dataset's encoding."""
+        if rotation is None or dataset.kind != "ee_pose_absolute":
+            return cls(dataset, dataset)
+        return cls(dataset, dataclasses.replace(dataset, rotation=rotation))
+
+    @property
+    def identity(self) -> bool:
+        return self.dataset == self.policy
+
+    def to_policy(self, actions: np.ndarray) -> np.ndarray:
+        """Dataset actions ``(*, D)`` -> policy actions ``(*, D')``, float32."""
+        a = np.asarray(actions)
+        if a.shape[-1] != self.dataset.size:
+            raise InputError(f"actions have {a.shape[-1]} columns, the action layout {self.dataset.size}", "action")
+        if self.identity:
+            return a.astype(np.float32)
+        flat = a.reshape(-1, a.shape[-1])
+        T, g = self.dataset.decode(flat)
+        return self.policy.encode(T, g).astype(np.float32).reshape(*a.shape[:-1], self.policy.size)
+
+    def stats(self, actions: np.ndarray) -> dict[str, np.ndarray]:
+        """Normalisation statistics of the policy's actions over every frame ``actions (N, D)``."""
+        p = self.to_policy(actions).astype(np.float64)
+        out = {"mean": p.mean(0), "std": p.std(0), "min": p.min(0), "max": p.max(0), "count": np.array([len(p)])}
+        for q in QUANTILES:
+            out[f"q{round(100 * q):02d}"] = np.quantile(p, q, axis=0)
+        return out
+
+
+def read_actions(root: Path) -> np.ndarray:
+    """Every frame's ``action`` of a LeRobot dataset ``(N, D)``, read from its parquet files."""
+    import pyarrow.parquet as pq
+
+    files = sorted((Path(root) / "data").rglob("*.parquet"))
+    if not files:
+        raise InputError("has no data/*.parquet files", str(root))
+    cols = [pq.read_table(f, columns=["action"]).column("action").to_pylist() for f in files]
+    return np.asarray([row for col in cols for row in col], dtype=np.float64)
+
+
+class ReencodedDataset:
+    """A ``LeRobotDataset`` whose items' ``action (H, D)`` are in the policy's layout."""
+
+    def __init__(self, base, actions: PolicyActions):
+        self.base, self.actions = base, actions
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def __getitem__(self, i: int) -> dict:
+        import torch
+
+        item = self.base[i]
+        item["action"] = torch.from_numpy(self.actions.to_policy(item["action"].numpy()))
+        return item
