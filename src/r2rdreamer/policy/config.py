@@ -4,6 +4,8 @@
   (a ResNet-18 trained from scratch with group norm, a UNet of ``down_dims`` 64-128-256, DDIM with
   10 inference steps). Smaller than Diffusion Policy's published setting: expect a weaker policy.
 - ``standard``: lerobot's Diffusion Policy defaults (UNet 512-1024-2048, DDPM 100 steps), for a GPU.
+- ``pi0``: lerobot's pi0 (PaliGemma 2B + the 300M action expert, chunks of 50 actions), for a GPU,
+  fine-tuned from ``pretrained`` (a local lerobot pi0 checkpoint) or trained from random weights.
 """
 
 from __future__ import annotations
@@ -17,16 +19,22 @@ PRESETS: dict[str, dict[str, Any]] = {
                 use_group_norm=True),
     "standard": dict(n_obs_steps=2, horizon=16, n_action_steps=8, pretrained_backbone_weights=None,
                      use_group_norm=True),
+    "pi0": dict(paligemma_variant="gemma_2b", action_expert_variant="gemma_300m", chunk_size=50, n_action_steps=50),
 }
+POLICY_TYPES = {"cpu": "diffusion", "standard": "diffusion", "pi0": "pi0"}  # lerobot's policy type per preset
 CROP = 0.9  # random crop share of the image in training (centre crop at inference), as Diffusion Policy does
 
 
 @dataclass(frozen=True)
 class PolicyTrainConfig:
     """Attributes:
-        preset: ``cpu`` or ``standard`` (``PRESETS``); overrides: ``DiffusionConfig`` fields.
+        preset: ``cpu``, ``standard`` or ``pi0`` (``PRESETS``); overrides: fields of the preset's
+            lerobot config (``DiffusionConfig`` or ``PI0Config``).
         steps, minutes: the step budget and an optional wall-clock budget (stops early).
-        batch, lr, seed: the optimiser's batch, learning rate and every random draw's seed.
+        batch, lr, seed: the optimiser's batch, learning rate (default: 1e-4 for Diffusion Policy,
+            pi0's own 2.5e-5) and every random draw's seed.
+        pretrained: a local lerobot checkpoint folder to start from (pi0: e.g. ``lerobot/pi0_base``).
+        tokenizer: a local folder with PaliGemma's tokenizer (pi0; default: fetched from the Hub).
         camera: the camera feature to train on (default: the dataset's first camera).
         device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``; save_every: checkpoint period.
         rotation: the rotation encoding the policy learns for end-effector actions (``rot6d``,
@@ -39,12 +47,14 @@ class PolicyTrainConfig:
     steps: int = 5000
     minutes: float | None = None
     batch: int = 8
-    lr: float = 1e-4
+    lr: float | None = None
     seed: int = 0
     camera: str | None = None
     device: str = "auto"
     save_every: int = 500
     rotation: str | None = "rot6d"
+    pretrained: str | None = None
+    tokenizer: str | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:

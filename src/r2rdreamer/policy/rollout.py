@@ -2,9 +2,10 @@
 
 Each trial resets the task to one of its 32 held-out configurations (``Task.evaluation_set``:
 outside every object's source region), then at every control step renders the training camera
-at the training resolution, feeds the image and the arm's state (joints + gripper, as the
-dataset stores them) to the policy, decodes its action with the policy's action layout
-(``rot6d`` by default, ``r2rdreamer.policy.actions``) and steps the simulator. Success is the task's own check on the simulator state at the end.
+at the training resolution, feeds the image, the arm's state (joints + gripper, as the dataset
+stores them) and the episode's instruction (pi0's prompt) to the policy, decodes its action with
+the policy's action layout (``rot6d`` by default, ``r2rdreamer.policy.actions``) and steps the
+simulator. Success is the task's own check on the simulator state at the end.
 """
 
 from __future__ import annotations
@@ -37,15 +38,15 @@ class Trial:
 def load_run(run: Path):
     """The policy, its processors and ``run.json`` of a ``policy train`` folder."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
     run = Path(run)
     if not (run / "run.json").is_file() or not (run / "policy").is_dir():
         raise InputError("not a policy run (needs run.json and policy/: write one with `r2rdreamer policy train`)",
                          str(run))
     meta = json.loads((run / "run.json").read_text())
-    policy = DiffusionPolicy.from_pretrained(run / "policy")
+    kind = json.loads((run / "policy" / "config.json").read_text())["type"]
+    policy = get_policy_class(kind).from_pretrained(run / "policy")
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(run / "policy"))
     return policy.eval(), pre, post, meta
 
@@ -78,7 +79,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     try:
         for i, poses in enumerate(configs):
             frames = [] if out_dir is not None and i < videos else None
-            results.append(_trial(env, policy, pre, post, spec, meta["camera_key"], camera, i, poses, limit, frames))
+            results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
             if frames:
                 _video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
     finally:
@@ -93,7 +94,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     return report
 
 
-def _trial(env, policy, pre, post, spec, key, camera, index, poses, limit, frames) -> Trial:
+def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, frames) -> Trial:
     env.reset(poses)
     policy.reset()
     gripper = 0.0
@@ -102,7 +103,8 @@ def _trial(env, policy, pre, post, spec, key, camera, index, poses, limit, frame
         if frames is not None:
             frames.append(rgb)
         state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
-        obs = {key: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0, "observation.state": torch.from_numpy(state)}
+        obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
+               "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
         with torch.inference_mode():
             action = post(policy.select_action(pre(obs)))
         T, g = spec.decode(action.reshape(1, -1).cpu().numpy())

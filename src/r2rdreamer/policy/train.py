@@ -1,8 +1,9 @@
-"""Train lerobot's Diffusion Policy on one of our LeRobot datasets, as a lerobot user would.
+"""Train lerobot's Diffusion Policy or pi0 on one of our LeRobot datasets, as a lerobot user would.
 
 The dataset is read with lerobot's own ``LeRobotDataset`` (frames at the policy's
 ``observation_delta_indices`` / ``action_delta_indices``), the policy is lerobot's
-``DiffusionPolicy`` with its pre/post-processors (normalisation from the dataset's stats), and
+``DiffusionPolicy`` or ``PI0Policy`` with its pre/post-processors (normalisation from the
+dataset's stats; ``r2rdreamer.policy.models``), and
 the run folder is what lerobot writes (``policy/``: config, weights, processors) plus
 ``run.json`` (what ``policy eval`` needs: camera, image size, the dataset's and the policy's
 action layouts, episode length),
@@ -25,7 +26,8 @@ import torch
 from r2rdreamer.errors import InputError
 from r2rdreamer.plots import loss_plot
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, read_actions
-from r2rdreamer.policy.config import CROP, PRESETS, PolicyTrainConfig
+from r2rdreamer.policy.config import PolicyTrainConfig
+from r2rdreamer.policy.models import build_policy, delta_timestamps
 
 IMAGE_PREFIX = "observation.images."
 STATE_KEY = "observation.state"
@@ -51,25 +53,10 @@ def _features(root: Path, camera: str | None):
     return meta, key, inputs, outputs
 
 
-def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyTrainConfig, device: str):
-    """lerobot's ``DiffusionConfig`` for the preset, with a crop of ``CROP`` of the image."""
-    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
-
-    h, w = image_hw
-    settings = {**PRESETS[config.preset], "crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4),
-                **(config.overrides or {})}
-    try:
-        return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"bad Diffusion Policy setting: {err}", "overrides") from None
-
-
 def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print) -> Path:
     """Train (``config.steps`` or ``config.minutes``); returns the run folder ``out``."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-    from lerobot.policies.factory import make_pre_post_processors
 
     from r2rdreamer.io import open_dataset
 
@@ -85,18 +72,14 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
-    cfg = diffusion_config(inputs, outputs, image_hw, config, device)
-    torch.manual_seed(config.seed)
-    policy = DiffusionPolicy(cfg).to(device).train()
-    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
+    built = build_policy(config, inputs, outputs, image_hw, stats, device)
+    policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
-    deltas = {k: [i / fps for i in cfg.observation_delta_indices] for k in inputs}
-    deltas["action"] = [i / fps for i in cfg.action_delta_indices]
+    deltas = delta_timestamps(policy.config, inputs, fps)
     data = ReencodedDataset(LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas,
                                            video_backend="pyav"), actions)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
                                          generator=torch.Generator().manual_seed(config.seed), num_workers=0)
-    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, betas=(0.95, 0.999), weight_decay=1e-6)
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -107,7 +90,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             loss, _ = policy.forward(pre(batch))
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), 10.0)
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), built.clip_norm)
             opt.step()
             losses.append(float(loss.detach()))
             step += 1
@@ -123,7 +106,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     post.save_pretrained(tmp / "policy")
     task = (first.provenance.extra.get("sim") or {}).get("task")
     lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
-    run = {"dataset": str(dataset.resolve()), "camera_key": key, "image_hw": list(image_hw), "fps": fps,
+    run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key, "image_hw": list(image_hw), "fps": fps,
            "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
            "policy_action_spec": actions.policy.to_dict(),
            "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),

@@ -1,0 +1,90 @@
+"""The lerobot policy a preset trains, built from a dataset's features: the model, its
+pre/post-processors (normalised with the training data's statistics) and its optimiser.
+
+- Diffusion Policy (``cpu``, ``standard``): ``DiffusionConfig`` with a random crop of ``CROP``
+  of the image, AdamW at 1e-4 (Diffusion Policy's betas 0.95 / 0.999), gradients clipped at 10.
+- pi0 (``pi0``): ``PI0Config`` (``r2rdreamer.policy.pi0``), optionally from a pretrained
+  checkpoint, with pi0's own optimiser settings (AdamW 2.5e-5, betas 0.9 / 0.95, clip 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.policy.config import CROP, POLICY_TYPES, PRESETS, PolicyTrainConfig
+
+
+@dataclass
+class BuiltPolicy:
+    policy: Any
+    pre: Any
+    post: Any
+    optimizer: torch.optim.Optimizer
+    clip_norm: float
+
+
+def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyTrainConfig, device: str):
+    """lerobot's ``DiffusionConfig`` for the preset, with a crop of ``CROP`` of the image."""
+    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+
+    h, w = image_hw
+    settings = {**PRESETS[config.preset], "crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4),
+                **(config.overrides or {})}
+    try:
+        return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"bad Diffusion Policy setting: {err}", "overrides") from None
+
+
+def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int, int], stats: dict,
+                 device: str) -> BuiltPolicy:
+    """A fresh (or ``config.pretrained``) policy in training mode on ``device``; the seed is set first."""
+    torch.manual_seed(config.seed)
+    if POLICY_TYPES[config.preset] == "pi0":
+        return _build_pi0(config, inputs, outputs, stats, device)
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    cfg = diffusion_config(inputs, outputs, image_hw, config, device)
+    policy = _load(DiffusionPolicy, cfg, config.pretrained).to(device).train()
+    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
+    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
+    return BuiltPolicy(policy, pre, post, opt, 10.0)
+
+
+def _build_pi0(config: PolicyTrainConfig, inputs, outputs, stats: dict, device: str) -> BuiltPolicy:
+    from lerobot.policies.pi0.modeling_pi0 import PI0Policy
+
+    from r2rdreamer.policy.pi0 import pi0_config, pi0_processors
+
+    cfg = pi0_config(inputs, outputs, device, {**PRESETS["pi0"], **(config.overrides or {})})
+    pre, post = pi0_processors(cfg, stats, config.tokenizer)
+    policy = _load(PI0Policy, cfg, config.pretrained).to(device).train()
+    preset = cfg.get_optimizer_preset()
+    if config.lr:
+        preset.lr = config.lr
+    params = [p for p in policy.parameters() if p.requires_grad]
+    return BuiltPolicy(policy, pre, post, preset.build(params), preset.grad_clip_norm)
+
+
+def _load(cls, cfg, pretrained: str | None):
+    if pretrained is None:
+        return cls(cfg)
+    path = Path(pretrained)
+    if not (path / "config.json").is_file() or not (path / "model.safetensors").is_file():
+        raise InputError("not a lerobot policy checkpoint (config.json, model.safetensors)", str(path))
+    return cls.from_pretrained(path, config=cfg)
+
+
+def delta_timestamps(cfg, inputs, fps: float) -> dict[str, list[float]]:
+    """The frames (seconds from the current one) each training sample reads, per feature."""
+    out = {}
+    if cfg.observation_delta_indices is not None:
+        out.update({k: [i / fps for i in cfg.observation_delta_indices] for k in inputs})
+    out["action"] = [i / fps for i in cfg.action_delta_indices]
+    return out
