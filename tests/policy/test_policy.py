@@ -4,17 +4,7 @@ then rolled out in the simulator on held-out configurations (success is not asse
 
 import json
 
-import pytest
-
 from r2rdreamer.cli import main
-
-
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("policy")
-    assert main(["sim", "record", "--task", "build_bridge", "--episodes", "1", "--seed", "3", "--out",
-                 str(root / "src"), "--size", "64x64", "--cameras", "front", "--quiet"]) == 0
-    return root / "src"
 
 
 def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):

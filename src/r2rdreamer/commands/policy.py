@@ -1,4 +1,4 @@
-"""``r2rdreamer policy train`` (lerobot's Diffusion Policy on one of our datasets) and
+"""``r2rdreamer policy train`` (lerobot's Diffusion Policy or pi0 on one of our datasets) and
 ``r2rdreamer policy eval`` (closed-loop rollouts on a sim task's held-out configurations)."""
 
 from __future__ import annotations
@@ -15,11 +15,14 @@ from r2rdreamer.io.metadata import load_structured_file
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("policy", help="train a policy on a dataset and evaluate it in the simulator")
     psub = p.add_subparsers(dest="policy_command", required=True, parser_class=type(p))
-    t = psub.add_parser("train", help="train lerobot's Diffusion Policy on a LeRobot dataset")
+    t = psub.add_parser("train", help="train lerobot's Diffusion Policy or pi0 on a LeRobot dataset")
     t.add_argument("dataset", type=Path)
     t.add_argument("--out", type=Path, required=True)
     t.add_argument("--config", type=Path, default=None, help="YAML/JSON PolicyTrainConfig")
-    t.add_argument("--preset", default=None, help="cpu (default) or standard")
+    t.add_argument("--preset", default=None, help="cpu (default), standard (Diffusion Policy on a GPU) or pi0")
+    t.add_argument("--pretrained", default=None, help="a local lerobot checkpoint folder to start from "
+                                                       "(pi0: e.g. a copy of lerobot/pi0_base)")
+    t.add_argument("--tokenizer", default=None, help="pi0: a local folder with PaliGemma's tokenizer")
     t.add_argument("--steps", type=int, default=None)
     t.add_argument("--minutes", type=float, default=None)
     t.add_argument("--seed", type=int, default=None)
@@ -40,7 +43,7 @@ def run_train(args: argparse.Namespace) -> int:
     from r2rdreamer.policy.train import train_policy
 
     data = load_structured_file(args.config) if args.config else {}
-    for key in ("preset", "steps", "minutes", "seed"):
+    for key in ("preset", "steps", "minutes", "seed", "pretrained", "tokenizer"):
         if getattr(args, key) is not None:
             data[key] = getattr(args, key)
     try:
@@ -48,7 +51,7 @@ def run_train(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise InputError(str(err), str(args.config or "policy train")) from None
     run = train_policy(args.dataset, args.out, config)
-    print(f"trained Diffusion Policy ({config.preset}) -> {run}")
+    print(f"trained {json.loads((run / 'run.json').read_text())['policy']} ({config.preset}) -> {run}")
     return 0
 
 
