@@ -238,6 +238,8 @@ def test_score_compares_control_and_completion_with_ground_truth_renders(source,
     o = json.loads(out.read_text())["overall"]
     assert o["control_known_psnr"] > 18.0  # the projection agrees with what the simulator shows
     assert o["completed_holes_psnr"] < o["control_known_psnr"]  # black holes are not the truth
+    # the whole frame mixes both: its error is the pixel-weighted mean of the two regions'
+    assert o["completed_holes_psnr"] < o["completed_frame_psnr"] < o["control_known_psnr"]
     assert 0.0 < o["hole_fraction"] < 0.2
     # a dataset without control streams cannot be scored
     assert main(["score", str(run / "dataset"), "--truth", str(truth), "--out", str(out)]) == 2

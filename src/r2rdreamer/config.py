@@ -89,10 +89,14 @@ class RunConfig:
     """Attributes:
         prepare_stride: every how many source frames the background-fusion / arm-colour pass reads.
         camera: the source camera to edit (null = the episode's first).
+        fuse_background: fuse the static background over the source frames (what the arm and the
+            moved objects hid), for projection and completion. False renders each frame's own
+            environment only: an ablation.
     """
 
     prepare_stride: int = 2
     camera: str | None = None
+    fuse_background: bool = True
     output: OutputConfig = field(default_factory=OutputConfig)
     editing: EditConfig = field(default_factory=EditConfig)
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)

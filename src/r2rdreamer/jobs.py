@@ -85,7 +85,8 @@ class SourceJobs:
         robot = robot_model(self.episode.robot.description, spec.urdf)
         self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format)
         self.cache = ObjectCache(self.run.scratch)
-        self.scene = SourceScene(self.episode, robot, cfg.camera, cache=self.cache).prepare(stride=cfg.prepare_stride)
+        self.scene = SourceScene(self.episode, robot, cfg.camera, fuse_environment=cfg.fuse_background,
+                                 cache=self.cache).prepare(stride=cfg.prepare_stride)
         t0 = self.times.add("lift", t0)
         self.source = EditSource.from_scene(self.scene, cfg.editing)
         t0 = self.times.add("parse", t0)

@@ -84,3 +84,22 @@ def test_background_without_depth_fills_only_pixels_nothing_hit():
     assert (out.rgb[0, 0] == 7).all() and np.isinf(out.depth[0, 0]) and out.hit.all()
     with pytest.raises(ValueError, match="unseen_robot"):
         ProjectionConfig(unseen_robot="grey")
+
+
+def test_the_ablation_switches_drop_the_occlusion_holes_and_the_fused_background(sim_demo):
+    episode, panda = sim_demo
+    src = SourceScene(episode, panda).prepare(stride=6)
+    t = 0
+    k = min(src.frame(t).lifted.objects)
+    shift = np.eye(4)
+    shift[:2, 3] = 0.06, -0.04
+    edit = FrameEdit(t, src.frame(t).joint_positions, src.frame(t).gripper, {k: shift})
+    with_ops = ControlVideo(src).frame(edit)
+    plain = ControlVideo(src, config=ProjectionConfig(occlusion=False)).frame(edit)
+    assert (with_ops.holes & (with_ops.label != ROBOT_UNSEEN)).any()  # CamVis and the ring mark pixels
+    assert not (plain.holes & (plain.label != ROBOT_UNSEEN)).any()  # a plain z-buffer marks none
+    assert np.array_equal(plain.label, with_ops.label)
+    unfused = SourceScene(episode, panda, fuse_environment=False).prepare(stride=6)
+    assert ControlVideo(unfused).background_layer is None and ControlVideo(src).background_layer is not None
+    # without fusion the object's old place shows nothing the source did not see at that frame
+    assert ControlVideo(unfused).frame(edit).unknown.sum() > with_ops.unknown.sum()

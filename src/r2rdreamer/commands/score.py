@@ -3,7 +3,9 @@ episodes (e.g. ``r2rdreamer sim replay AUG --render TRUTH``).
 
 Per episode and overall: PSNR / SSIM of the control video against the truth on the pixels it
 knows (projection accuracy), and of the completed video against the truth inside the unknown
-pixels (completion quality). Needs the augmented dataset written with ``--save-control``.
+pixels (completion quality) and over the whole frame (what the policy sees; the figure that
+compares settings whose hole masks differ). Needs the augmented dataset written with
+``--save-control``.
 """
 
 from __future__ import annotations
@@ -31,16 +33,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 class _Acc:
     def __init__(self) -> None:
-        self.sse = {"known": 0.0, "holes": 0.0}
-        self.n = {"known": 0, "holes": 0}
-        self.ssim = {"known": [0.0, 0], "holes": [0.0, 0]}
+        self.sse = {"known": 0.0, "holes": 0.0, "frame": 0.0}
+        self.n = {"known": 0, "holes": 0, "frame": 0}
+        self.ssim = {"known": [0.0, 0], "holes": [0.0, 0], "frame": [0.0, 0]}
 
-    def add(self, region: str, out: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> None:
+    def add(self, region: str, out: np.ndarray, truth: np.ndarray, mask: np.ndarray,
+            ssim: np.ndarray | None = None) -> None:
+        """``ssim``: ``ssim_map(out, truth)`` when the caller has it already."""
         sse, n = masked_mse(out, truth, mask)
         self.sse[region] += sse
         self.n[region] += n
         if mask.any():
-            s = ssim_map(out, truth)[mask]
+            s = (ssim_map(out, truth) if ssim is None else ssim)[mask]
             self.ssim[region][0] += float(s.sum())
             self.ssim[region][1] += int(s.size)
 
@@ -53,7 +57,7 @@ class _Acc:
 
     def summary(self) -> dict[str, float]:
         out = {}
-        for r, name in (("known", "control_known"), ("holes", "completed_holes")):
+        for r, name in (("known", "control_known"), ("holes", "completed_holes"), ("frame", "completed_frame")):
             out[f"{name}_psnr"] = psnr_from_sse(self.sse[r], self.n[r])
             out[f"{name}_ssim"] = self.ssim[r][0] / self.ssim[r][1] if self.ssim[r][1] else float("nan")
         out["hole_fraction"] = self.n["holes"] / max(1, self.n["holes"] + self.n["known"])
@@ -82,7 +86,10 @@ def run_score(args: argparse.Namespace) -> int:
             target = np.asarray(gt.cameras[cam].rgb[t])
             unknown = np.asarray(c[holes].rgb[t])[..., 0] > 127
             acc.add("known", np.asarray(c[control].rgb[t]), target, ~unknown)
-            acc.add("holes", np.asarray(c[cam].rgb[t]), target, unknown)
+            out = np.asarray(c[cam].rgb[t])
+            ssim = ssim_map(out, target)
+            acc.add("holes", out, target, unknown, ssim)
+            acc.add("frame", out, target, np.ones_like(unknown), ssim)
         total.merge(acc)
         rows.append({"episode_id": ep.episode_id, **acc.summary()})
     report = {"episodes": len(rows), "overall": total.summary(), "per_episode": rows}

@@ -33,6 +33,8 @@ class ProjectionConfig:
         hpr_gamma: HPR spherical-flip exponent (R = max|p| * 10**gamma).
         unseen_robot: what robot samples no source frame saw look like: ``"material"`` (the
             URDF material colour) or ``"holes"`` (left for the completion model).
+        occlusion: apply the occlusion operators (CamVis self-occlusion holes, the external
+            ring). False leaves a plain z-buffer render: an ablation, not for real data.
     """
 
     delta: float = 0.01
@@ -41,6 +43,7 @@ class ProjectionConfig:
     splat_radius: int = 0
     hpr_gamma: float = 2.0
     unseen_robot: str = "material"
+    occlusion: bool = True
 
     def __post_init__(self) -> None:
         if self.unseen_robot not in ("material", "holes"):
@@ -152,7 +155,7 @@ def project_frame(objects: dict[int, EditedObject], robot: RobotPoints, environm
                       np.concatenate([lab for _, _, lab in parts]), radius=config.splat_radius,
                       T_cam_points=T_cam_world, over=scene)
     holes = scene.label == ROBOT_UNSEEN
-    for k, obj in objects.items():
+    for k, obj in objects.items() if config.occlusion else ():
         if not len(obj.points):
             continue
         p_cam = transform_points(T_cam_world, obj.points)
