@@ -165,6 +165,24 @@ def main() -> None:
     print(f"\nDiffusion Policy (cpu preset, {args.steps} steps, {args.size}), success on 32 held-out "
           f"configurations:\n")
     print(table(results, list(TASKS)))
+    for task in tasks:
+        plot(results, task, args.out / f"{task}_success.png")
+
+
+def plot(results: dict[tuple[str, str], dict], task: str, path: Path) -> None:
+    """Success against the number of source demos: scripted demos as a line, 1 + R2RDreamer as a
+    point at one source demo, 95% Wilson bars."""
+    from r2rdreamer.plots import success_plot
+
+    def point(r: dict, x: float):
+        return (x, r["successes"] / r["trials"], *wilson(r["successes"], r["trials"]))
+
+    human = [point(results[task, c], float(c)) for c in CELLS if c != "1+aug" and (task, c) in results]
+    series = {"scripted source demos": human}
+    if (task, "1+aug") in results:
+        series["1 source + R2RDreamer"] = [point(results[task, "1+aug"], 1.0)]
+    success_plot(series, path, f"{task}: Diffusion Policy success on 32 held-out configurations")
+    print(f"plot: {path}")
 
 
 if __name__ == "__main__":
