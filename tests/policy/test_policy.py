@@ -24,6 +24,10 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     report = json.loads((run / "eval" / "eval.json").read_text())
     assert [t["index"] for t in report["per_trial"]] == [0, 1]
     assert all(t["steps"] <= 12 and isinstance(t["success"], bool) for t in report["per_trial"])
+    objects = {"white_box_a", "white_box_b", "black_box"}
+    for key in ("moved", "lifted"):  # per object: in how many trials it moved / was lifted
+        assert set(report[key]) == objects
+        assert report[key] == {o: sum(o in t[key] for t in report["per_trial"]) for o in objects}
     assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
 
 

@@ -22,17 +22,25 @@ import torch
 from r2rdreamer.errors import InputError
 
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
+MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
 
 
 @dataclass(frozen=True)
 class Trial:
+    """One rollout. ``moved``: objects whose final position is more than ``MOVED_M`` from their
+    start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
+    (a task-independent sign that the policy interacted with them)."""
+
     index: int
     success: bool
     reason: str
     steps: int
+    moved: tuple[str, ...] = ()
+    lifted: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
-        return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps}
+        return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
+                "moved": list(self.moved), "lifted": list(self.lifted)}
 
 
 def load_run(run: Path):
@@ -87,6 +95,8 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     successes = sum(r.success for r in results)
     report = {"task": name, "run": str(run), "trials": len(results), "successes": successes,
               "success_rate": successes / max(len(results), 1), "max_steps": limit, "device": str(device),
+              "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
+              "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "per_trial": [r.to_dict() for r in results]}
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
@@ -98,6 +108,14 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
     env.reset(poses)
     policy.reset()
     gripper = 0.0
+    start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
+    rise = dict.fromkeys(start, 0.0)
+
+    def trial(success: bool, reason: str, steps: int) -> Trial:
+        end = env.object_poses()
+        moved = tuple(k for k in start if np.linalg.norm(end[k][:3, 3] - start[k]) > MOVED_M)
+        return Trial(index, success, reason, steps, moved, tuple(k for k in start if rise[k] > MOVED_M))
+
     for step in range(limit):
         rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
         if frames is not None:
@@ -110,10 +128,12 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
         T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
         gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
         env.step(T[0], gripper)
+        for k, T_obj in env.object_poses().items():
+            rise[k] = max(rise[k], float(T_obj[2, 3] - start[k][2]))
         if step % 10 == 9 and gripper < 0.5 and env.success()[0]:  # solved, and the object let go
-            return Trial(index, True, "solved", step + 1)
+            return trial(True, "solved", step + 1)
     ok, reason = env.success()
-    return Trial(index, ok, reason, limit)
+    return trial(ok, reason, limit)
 
 
 def _video(path: Path, frames: list[np.ndarray], fps: float) -> None:
