@@ -29,6 +29,11 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
         assert set(report[key]) == objects
         assert report[key] == {o: sum(o in t[key] for t in report["per_trial"]) for o in objects}
     assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
+    # seeded: evaluating again gives the same report
+    assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "0", "--out",
+                 str(tmp_path / "again")]) == 0
+    again = json.loads((tmp_path / "again" / "eval.json").read_text())
+    assert again["per_trial"] == report["per_trial"]
 
 
 def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):

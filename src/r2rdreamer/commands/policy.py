@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--max-steps", type=int, default=None, help="control steps per trial (default: 1.5 x the "
                                                                  "longest training episode)")
     e.add_argument("--videos", type=int, default=2)
+    e.add_argument("--seed", type=int, default=0, help="trial i draws the policy's noise from seed + i")
     e.add_argument("--out", type=Path, default=None, help="folder for eval.json and rollout videos (default RUN/eval)")
     e.set_defaults(handler=run_eval)
 
@@ -60,6 +61,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     if args.trials is not None and not 1 <= args.trials <= 32:
         raise InputError("must be in 1..32 (the task's held-out configurations)", "--trials")
-    report = evaluate(args.run, args.task, args.trials, args.videos, args.out or args.run / "eval", args.max_steps)
+    report = evaluate(args.run, args.task, args.trials, args.videos, args.out or args.run / "eval", args.max_steps,
+                      args.seed)
     print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
     return 0

@@ -29,7 +29,8 @@ MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its
 class Trial:
     """One rollout. ``moved``: objects whose final position is more than ``MOVED_M`` from their
     start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
-    (a task-independent sign that the policy interacted with them)."""
+    (a task-independent sign that the policy interacted with them); ``ee_end``: the end
+    effector's final position in the world frame (m)."""
 
     index: int
     success: bool
@@ -37,10 +38,11 @@ class Trial:
     steps: int
     moved: tuple[str, ...] = ()
     lifted: tuple[str, ...] = ()
+    ee_end: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
-                "moved": list(self.moved), "lifted": list(self.lifted)}
+                "moved": list(self.moved), "lifted": list(self.lifted), "ee_end": list(self.ee_end)}
 
 
 def load_run(run: Path):
@@ -60,9 +62,10 @@ def load_run(run: Path):
 
 
 def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
-             out_dir: Path | None = None, max_steps: int | None = None) -> dict:
+             out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0) -> dict:
     """Roll the policy out on the task's held-out configurations; returns the report (also
-    written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given)."""
+    written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given).
+    Trial ``i`` draws the policy's noise from ``seed + i``: the same run gives the same report."""
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
@@ -87,6 +90,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     try:
         for i, poses in enumerate(configs):
             frames = [] if out_dir is not None and i < videos else None
+            torch.manual_seed(seed + i)
             results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
             if frames:
                 _video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
@@ -94,7 +98,8 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         env.close()
     successes = sum(r.success for r in results)
     report = {"task": name, "run": str(run), "trials": len(results), "successes": successes,
-              "success_rate": successes / max(len(results), 1), "max_steps": limit, "device": str(device),
+              "success_rate": successes / max(len(results), 1), "max_steps": limit, "seed": seed,
+              "device": str(device),
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "per_trial": [r.to_dict() for r in results]}
@@ -114,7 +119,8 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
     def trial(success: bool, reason: str, steps: int) -> Trial:
         end = env.object_poses()
         moved = tuple(k for k in start if np.linalg.norm(end[k][:3, 3] - start[k]) > MOVED_M)
-        return Trial(index, success, reason, steps, moved, tuple(k for k in start if rise[k] > MOVED_M))
+        return Trial(index, success, reason, steps, moved, tuple(k for k in start if rise[k] > MOVED_M),
+                     tuple(round(float(v), 5) for v in env.T_world_ee()[:3, 3]))
 
     for step in range(limit):
         rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
