@@ -10,7 +10,8 @@ task's 32 held-out configurations for these cells:
 Every cell's result is written to `OUT/cells/<task>_<cell>.json` as soon as it is done, and a
 cell with a result is skipped, so the table fills over several runs (`--tasks`, `--cells`).
 The table is printed in the paper's layout with 95% Wilson intervals (32 trials) and the
-`1+aug` minus `1` difference with its Newcombe interval.
+`1+aug` minus `1` difference with its Newcombe interval, then per cell the trials in which the
+policy moved or lifted any object (a sign of interaction where full success is 0/32).
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32]
@@ -166,7 +167,27 @@ def main() -> None:
           f"configurations:\n")
     print(table(results, list(TASKS)))
     for task in tasks:
+        print(interaction(args.out, task))
         plot(results, task, args.out / f"{task}_success.png")
+
+
+def interaction(root: Path, task: str) -> str:
+    """Per cell, the held-out trials in which the policy moved / lifted any object (from each run's
+    ``eval.json``), and the ``1+aug`` minus ``1`` difference of each with its Newcombe interval."""
+    counts = {}
+    for cell in CELLS:
+        report = root / "runs" / f"{task}_{cell}" / "eval" / "eval.json"
+        if report.is_file():
+            trials = json.loads(report.read_text())["per_trial"]
+            counts[cell] = (sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials))
+    lines = [f"\n{task}: trials that moved / lifted any object (more than 3 cm)"]
+    lines += [f"  {cell}: moved {m}/{n}, lifted {li}/{n}" for cell, (m, li, n) in counts.items()]
+    if "1+aug" in counts and "1" in counts:
+        a, b = counts["1+aug"], counts["1"]
+        for i, what in ((0, "moved"), (1, "lifted")):
+            d, lo, hi = newcombe(a[i], a[2], b[i], b[2])
+            lines.append(f"  1+aug minus 1, {what}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
+    return "\n".join(lines)
 
 
 def plot(results: dict[tuple[str, str], dict], task: str, path: Path) -> None:
