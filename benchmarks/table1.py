@@ -173,7 +173,8 @@ def main() -> None:
 
 def interaction(root: Path, task: str) -> str:
     """Per cell, the held-out trials in which the policy moved / lifted any object (from each run's
-    ``eval.json``), and the ``1+aug`` minus ``1`` difference of each with its Newcombe interval."""
+    ``eval.json``), and the ``1+aug`` minus each source-demo cell's difference of each with its
+    Newcombe interval."""
     counts = {}
     for cell in CELLS:
         report = root / "runs" / f"{task}_{cell}" / "eval" / "eval.json"
@@ -182,11 +183,11 @@ def interaction(root: Path, task: str) -> str:
             counts[cell] = (sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials))
     lines = [f"\n{task}: trials that moved / lifted any object (more than 3 cm)"]
     lines += [f"  {cell}: moved {m}/{n}, lifted {li}/{n}" for cell, (m, li, n) in counts.items()]
-    if "1+aug" in counts and "1" in counts:
-        a, b = counts["1+aug"], counts["1"]
+    for base in (c for c in CELLS if c != "1+aug" and c in counts and "1+aug" in counts):
+        a, b = counts["1+aug"], counts[base]
         for i, what in ((0, "moved"), (1, "lifted")):
             d, lo, hi = newcombe(a[i], a[2], b[i], b[2])
-            lines.append(f"  1+aug minus 1, {what}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
+            lines.append(f"  1+aug minus {base}, {what}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
     return "\n".join(lines)
 
 
