@@ -175,14 +175,17 @@ def interaction(root: Path, task: str) -> str:
     """Per cell, the held-out trials in which the policy moved / lifted any object (from each run's
     ``eval.json``), and the ``1+aug`` minus each source-demo cell's difference of each with its
     Newcombe interval."""
-    counts = {}
+    counts, lines = {}, [f"\n{task}: trials that moved / lifted any object (more than 3 cm), and per object"]
     for cell in CELLS:
-        report = root / "runs" / f"{task}_{cell}" / "eval" / "eval.json"
-        if report.is_file():
-            trials = json.loads(report.read_text())["per_trial"]
-            counts[cell] = (sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials))
-    lines = [f"\n{task}: trials that moved / lifted any object (more than 3 cm)"]
-    lines += [f"  {cell}: moved {m}/{n}, lifted {li}/{n}" for cell, (m, li, n) in counts.items()]
+        path = root / "runs" / f"{task}_{cell}" / "eval" / "eval.json"
+        if not path.is_file():
+            continue
+        report = json.loads(path.read_text())
+        trials = report["per_trial"]
+        m, li, n = sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials)
+        counts[cell] = (m, li, n)
+        per_object = ", ".join(f"{name} {report['moved'][name]}/{report['lifted'][name]}" for name in report["moved"])
+        lines.append(f"  {cell}: moved {m}/{n}, lifted {li}/{n}; moved/lifted per object: {per_object}")
     for base in (c for c in CELLS if c != "1+aug" and c in counts and "1+aug" in counts):
         a, b = counts["1+aug"], counts[base]
         for i, what in ((0, "moved"), (1, "lifted")):
