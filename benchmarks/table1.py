@@ -169,18 +169,22 @@ def main() -> None:
     for task in tasks:
         print(interaction(args.out, task))
         plot(results, task, args.out / f"{task}_success.png")
+        lifted_plot(args.out, task, args.out / f"{task}_lifted.png")
+
+
+def eval_reports(root: Path, task: str) -> dict[str, dict]:
+    """Cell -> the ``eval.json`` of its run, for the cells that have one."""
+    paths = {cell: root / "runs" / f"{task}_{cell}" / "eval" / "eval.json" for cell in CELLS}
+    return {cell: json.loads(p.read_text()) for cell, p in paths.items() if p.is_file()}
 
 
 def interaction(root: Path, task: str) -> str:
     """Per cell, the held-out trials in which the policy moved / lifted any object (from each run's
     ``eval.json``), and the ``1+aug`` minus each source-demo cell's difference of each with its
     Newcombe interval."""
+    reports = eval_reports(root, task)
     counts, lines = {}, [f"\n{task}: trials that moved / lifted any object (more than 3 cm), and per object"]
-    for cell in CELLS:
-        path = root / "runs" / f"{task}_{cell}" / "eval" / "eval.json"
-        if not path.is_file():
-            continue
-        report = json.loads(path.read_text())
+    for cell, report in reports.items():
         trials = report["per_trial"]
         m, li, n = sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials)
         counts[cell] = (m, li, n)
@@ -207,6 +211,23 @@ def plot(results: dict[tuple[str, str], dict], task: str, path: Path) -> None:
     if (task, "1+aug") in results:
         series["1 source + R2RDreamer"] = [point(results[task, "1+aug"], 1.0)]
     success_plot(series, path, f"{task}: Diffusion Policy success on 32 held-out configurations")
+    print(f"plot: {path}")
+
+
+def lifted_plot(root: Path, task: str, path: Path) -> None:
+    """Share of held-out trials that lifted any object against the number of source demos, laid
+    out like :func:`plot`."""
+    from r2rdreamer.plots import success_plot
+
+    def point(report: dict, x: float):
+        k, n = sum(bool(t["lifted"]) for t in report["per_trial"]), report["trials"]
+        return (x, k / n, *wilson(k, n))
+
+    reports = eval_reports(root, task)
+    series = {"scripted source demos": [point(r, float(c)) for c, r in reports.items() if c != "1+aug"]}
+    if "1+aug" in reports:
+        series["1 source + R2RDreamer"] = [point(reports["1+aug"], 1.0)]
+    success_plot(series, path, f"{task}: held-out trials that lifted any object (of 32)")
     print(f"plot: {path}")
 
 
