@@ -11,7 +11,10 @@ Every cell's result is written to `OUT/cells/<task>_<cell>.json` as soon as it i
 cell with a result is skipped, so the table fills over several runs (`--tasks`, `--cells`).
 The table is printed in the paper's layout with 95% Wilson intervals (32 trials) and the
 `1+aug` minus `1` difference with its Newcombe interval, then per cell the trials in which the
-policy moved or lifted any object (a sign of interaction where full success is 0/32).
+policy moved or lifted any object, overall and per object (a sign of interaction where full
+success is 0/32), with the `1+aug` cell's difference against every source-demo cell. Two
+plots against the number of source demos: `OUT/<task>_success.png` (success) and
+`OUT/<task>_lifted.png` (trials that lifted any object).
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32]
