@@ -202,37 +202,32 @@ def interaction(root: Path, task: str) -> str:
 
 
 def plot(results: dict[tuple[str, str], dict], task: str, path: Path) -> None:
-    """Success against the number of source demos: scripted demos as a line, 1 + R2RDreamer as a
-    point at one source demo, 95% Wilson bars."""
-    from r2rdreamer.plots import success_plot
-
-    def point(r: dict, x: float):
-        return (x, r["successes"] / r["trials"], *wilson(r["successes"], r["trials"]))
-
-    human = [point(results[task, c], float(c)) for c in CELLS if c != "1+aug" and (task, c) in results]
-    series = {"scripted source demos": human}
-    if (task, "1+aug") in results:
-        series["1 source + R2RDreamer"] = [point(results[task, "1+aug"], 1.0)]
-    success_plot(series, path, f"{task}: Diffusion Policy success on 32 held-out configurations")
-    print(f"plot: {path}")
+    """Success against the number of source demos (see :func:`cells_plot`)."""
+    counts = {cell: (r["successes"], r["trials"]) for (t, cell), r in results.items() if t == task}
+    cells_plot(counts, path, f"{task}: Diffusion Policy success on the held-out configurations")
 
 
 def lifted_plot(root: Path, task: str, path: Path) -> None:
-    """Share of held-out trials that lifted any object against the number of source demos, laid
-    out like :func:`plot`."""
+    """Share of held-out trials that lifted any object against the number of source demos."""
+    counts = {cell: (sum(bool(t["lifted"]) for t in r["per_trial"]), r["trials"])
+              for cell, r in eval_reports(root, task).items()}
+    cells_plot(counts, path, f"{task}: held-out trials that lifted any object")
+
+
+def cells_plot(counts: dict[str, tuple[int, int]], path: Path, title: str) -> None:
+    """Cell -> (k, n) plotted against the number of source demos: scripted demos as a line,
+    1 + R2RDreamer as a point at one source demo, 95% Wilson bars."""
     from r2rdreamer.plots import success_plot
 
-    def point(report: dict, x: float):
-        k, n = sum(bool(t["lifted"]) for t in report["per_trial"]), report["trials"]
-        return (x, k / n, *wilson(k, n))
+    def point(cell: str) -> tuple[float, float, float, float]:
+        k, n = counts[cell]
+        return (1.0 if cell == "1+aug" else float(cell), k / n, *wilson(k, n))
 
-    reports = eval_reports(root, task)
-    series = {"scripted source demos": [point(r, float(c)) for c, r in reports.items() if c != "1+aug"]}
-    if "1+aug" in reports:
-        series["1 source + R2RDreamer"] = [point(reports["1+aug"], 1.0)]
-    success_plot(series, path, f"{task}: held-out trials that lifted any object (of 32)")
+    series = {"scripted source demos": [point(c) for c in CELLS if c != "1+aug" and c in counts]}
+    if "1+aug" in counts:
+        series["1 source + R2RDreamer"] = [point("1+aug")]
+    success_plot(series, path, title)
     print(f"plot: {path}")
-
 
 if __name__ == "__main__":
     main()
