@@ -9,6 +9,13 @@ from r2rdreamer.sample import sample_episode
 
 SIZE = (64, 48)
 FRAMES = 12
+# each simulator task's sub-goals (``Task.stages``), in the expert's order
+TASK_STAGES = {
+    "pot_food": ["onion in the pot", "pot on the stove"],
+    "hang_cup": ["cup_a on a hook", "cup_b on a hook"],
+    "build_bridge": ["white_box_a beside white_box_b", "black_box on both white boxes"],
+    "cover_object": ["cloth reaches the box top", "cloth covers the box"],
+}
 
 
 def make_episode(seed: int = 0, frames: int = FRAMES, episode_id: str | None = None) -> Episode:

@@ -28,6 +28,9 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     for key in ("moved", "lifted"):  # per object: in how many trials it moved / was lifted
         assert set(report[key]) == objects
         assert report[key] == {o: sum(o in t[key] for t in report["per_trial"]) for o in objects}
+    # the task's sub-goals, in its order: in how many trials each held at some check
+    assert list(report["stages"]) == ["white_box_a beside white_box_b", "black_box on both white boxes"]
+    assert report["stages"] == {s: sum(s in t["stages"] for t in report["per_trial"]) for s in report["stages"]}
     assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
     # seeded: evaluating again gives the same report
     assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "0", "--out",

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from _helpers import psnr
+from _helpers import TASK_STAGES, psnr
 
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
@@ -35,6 +35,9 @@ def test_recorded_demos_replay_successfully(tmp_path, task):
     assert set(ep.provenance.extra["sim"]["initial_object_poses"]) == set(ep.object_names.values())
     report = _replay(data, tmp_path / "report.json")
     assert report["episodes"] == 2 and report["success_rate"] == 1.0, report
+    # the expert ends with every sub-goal of the task holding
+    assert all(e["stages"] == TASK_STAGES[task] for e in report["per_episode"]), report
+    assert report["stages"] == dict.fromkeys(TASK_STAGES[task], 2)
 
 
 def test_replay_is_deterministic_and_renders_what_was_recorded(tmp_path):

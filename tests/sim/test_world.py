@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from _helpers import TASK_STAGES
+
 from r2rdreamer.geometry.camera import project
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import TASKS, make_task
@@ -54,6 +56,20 @@ def test_evaluation_sets_are_fixed_and_held_out():
         for poses in a:
             for obj in task.objects:
                 assert not obj.source.contains(poses[obj.name][:2, 3]), (name, obj.name)
+
+
+def test_no_sub_goal_holds_at_a_held_out_start():
+    """The stage checks are not trivially true: on the first held-out configurations, before
+    the arm moves, none of a task's sub-goals holds (each is shown to hold after the expert in
+    tests/sim/test_record_replay.py)."""
+    for name in TASKS:
+        task = make_task(name)
+        env = TabletopEnv(task)
+        for poses in task.evaluation_set()[:3]:
+            env.reset(poses)
+            stages = env.stages()
+            assert list(stages) == TASK_STAGES[name] and not any(stages.values()), (name, stages)
+        env.close()
 
 
 def test_two_pass_renderer_matches_mujoco_renderer():

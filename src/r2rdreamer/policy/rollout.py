@@ -5,7 +5,9 @@ outside every object's source region), then at every control step renders the tr
 at the training resolution, feeds the image, the arm's state (joints + gripper, as the dataset
 stores them) and the episode's instruction (pi0's prompt) to the policy, decodes its action with
 the policy's action layout (``rot6d`` by default, ``r2rdreamer.policy.actions``) and steps the
-simulator. Success is the task's own check on the simulator state at the end.
+simulator. Success is the task's own check on the simulator state at the end; the task's
+sub-goals (``Task.stages``, e.g. "onion in the pot", "pot on the stove") are checked every
+``STAGE_EVERY`` steps and at the end, and a trial reaches a stage if it held at any check.
 """
 
 from __future__ import annotations
@@ -23,13 +25,15 @@ from r2rdreamer.errors import InputError
 
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
+STAGE_EVERY = 10  # control steps between checks of the success and the task's stages
 
 
 @dataclass(frozen=True)
 class Trial:
     """One rollout. ``moved``: objects whose final position is more than ``MOVED_M`` from their
     start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
-    (a task-independent sign that the policy interacted with them); ``ee_end``: the end
+    (a task-independent sign that the policy interacted with them); ``stages``: the task's
+    sub-goals that held at some check (``Task.stages``, in the task's order); ``ee_end``: the end
     effector's final position in the world frame (m)."""
 
     index: int
@@ -38,11 +42,13 @@ class Trial:
     steps: int
     moved: tuple[str, ...] = ()
     lifted: tuple[str, ...] = ()
+    stages: tuple[str, ...] = ()
     ee_end: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
-                "moved": list(self.moved), "lifted": list(self.lifted), "ee_end": list(self.ee_end)}
+                "moved": list(self.moved), "lifted": list(self.lifted), "stages": list(self.stages),
+                "ee_end": list(self.ee_end)}
 
 
 def load_run(run: Path):
@@ -94,6 +100,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
             results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
             if frames:
                 _video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
+        stage_names = list(env.stages())  # the names, in the task's order, do not depend on the state
     finally:
         env.close()
     successes = sum(r.success for r in results)
@@ -102,6 +109,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
               "device": str(device),
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
+              "stages": {s: sum(s in r.stages for r in results) for s in stage_names},
               "per_trial": [r.to_dict() for r in results]}
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
@@ -115,11 +123,18 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
     gripper = 0.0
     start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
     rise = dict.fromkeys(start, 0.0)
+    reached = dict.fromkeys(env.stages(), False)
+
+    def check_stages() -> None:
+        for name, holds in env.stages().items():
+            reached[name] |= holds
 
     def trial(success: bool, reason: str, steps: int) -> Trial:
+        check_stages()
         end = env.object_poses()
         moved = tuple(k for k in start if np.linalg.norm(end[k][:3, 3] - start[k]) > MOVED_M)
-        return Trial(index, success, reason, steps, moved, tuple(k for k in start if rise[k] > MOVED_M),
+        lifted = tuple(k for k in start if rise[k] > MOVED_M)
+        return Trial(index, success, reason, steps, moved, lifted, tuple(k for k, v in reached.items() if v),
                      tuple(round(float(v), 5) for v in env.T_world_ee()[:3, 3]))
 
     for step in range(limit):
@@ -136,8 +151,10 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
         env.step(T[0], gripper)
         for k, T_obj in env.object_poses().items():
             rise[k] = max(rise[k], float(T_obj[2, 3] - start[k][2]))
-        if step % 10 == 9 and gripper < 0.5 and env.success()[0]:  # solved, and the object let go
-            return trial(True, "solved", step + 1)
+        if step % STAGE_EVERY == STAGE_EVERY - 1:
+            check_stages()
+            if gripper < 0.5 and env.success()[0]:  # solved, and the object let go
+                return trial(True, "solved", step + 1)
     ok, reason = env.success()
     return trial(ok, reason, limit)
 

@@ -148,6 +148,10 @@ class TabletopEnv:
     def success(self) -> tuple[bool, str]:
         return self.task.success(SimState(self))
 
+    def stages(self) -> dict[str, bool]:
+        """The task's sub-goals that hold now (``Task.stages``)."""
+        return self.task.stages(SimState(self))
+
     # ------------------------------------------------------------- rendering
     def observe(self, with_depth: bool = True, with_masks: bool = True) -> dict[str, tuple]:
         """Per camera: rgb ``uint8 (H, W, 3)``, depth ``float32 (H, W)`` metres, labels ``uint16 (H, W)``."""

@@ -23,10 +23,11 @@ class ReplayResult:
     success: bool
     reason: str
     ik_failures: int
+    stages: tuple[str, ...] = ()  # the task's sub-goals that hold at the end (``Task.stages``)
 
     def to_dict(self) -> dict[str, Any]:
         return {"episode_id": self.episode_id, "task": self.task, "success": self.success, "reason": self.reason,
-                "ik_failures": self.ik_failures}
+                "ik_failures": self.ik_failures, "stages": list(self.stages)}
 
 
 def sim_block(episode: Episode) -> dict[str, Any]:
@@ -77,8 +78,8 @@ class Judge:
                              f"episode {episode.episode_id}: provenance")
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
-        q, ee, grip, ok, reason, ik_failures = self._run(env, poses, q_start, commands, grippers, store)
-        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures)
+        q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store)
+        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures, stages)
         truth = None
         if store is not None:
             cameras = {n: CameraStream(n, store.frames(n, "rgb"), c.K, c.T_world_cam, store.frames(n, "depth"),
@@ -92,7 +93,8 @@ class Judge:
         env.reset(poses, q_start)
         q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
         ok, reason = env.success()
-        return q, ee, grip, ok, reason, ik_failures
+        stages = tuple(name for name, holds in env.stages().items() if holds)
+        return q, ee, grip, ok, reason, ik_failures, stages
 
     def replay_commands(self, task_name: str, poses: dict[str, np.ndarray], q_start: np.ndarray,
                         commands: np.ndarray, grippers: np.ndarray, episode_id: str = "") -> ReplayResult:
@@ -100,12 +102,16 @@ class Judge:
         ``{name: T_world_obj}`` and joints ``q_start``, without rendering."""
         env = self.env(task_name, None)
         q0 = np.asarray(q_start, dtype=np.float64)
-        *_, ok, reason, ik_failures = self._run(env, poses, q0, commands, grippers, None)
-        return ReplayResult(episode_id, task_name, ok, reason, ik_failures)
+        *_, ok, reason, ik_failures, stages = self._run(env, poses, q0, commands, grippers, None)
+        return ReplayResult(episode_id, task_name, ok, reason, ik_failures, stages)
 
 
 def report(results: list[ReplayResult]) -> dict[str, Any]:
     n = len(results)
     wins = sum(r.success for r in results)
-    return {"episodes": n, "successes": wins, "success_rate": wins / n if n else 0.0,
+    stages: dict[str, int] = {}
+    for r in results:
+        for name in r.stages:
+            stages[name] = stages.get(name, 0) + 1
+    return {"episodes": n, "successes": wins, "success_rate": wins / n if n else 0.0, "stages": stages,
             "per_episode": [r.to_dict() for r in results]}

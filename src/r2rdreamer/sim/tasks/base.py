@@ -128,6 +128,12 @@ class Task(ABC):
     def success(self, state: "SimState") -> tuple[bool, str]:
         """(solved, reason) from the simulator state at the end of an episode."""
 
+    def stages(self, state: "SimState") -> dict[str, bool]:
+        """The task's sub-goals in the expert's order, each checked on its own on the current
+        state (``{name: holds}``): the progress measure of a rollout that does not solve the
+        task. Tasks override it; the default has one stage, the success check."""
+        return {"solved": self.success(state)[0]}
+
 
 class SimState:
     """Read-only view of the simulator for success checks (object poses and contacts)."""

@@ -13,6 +13,7 @@ WHITE = (0.92, 0.92, 0.9, 1.0)
 PILLAR_HALF = (0.02, 0.02, 0.03)
 PLANK_HALF = (0.075, 0.02, 0.015)
 SPACING = 0.11  # centre-to-centre distance of the two pillars (plank is 0.15 m long)
+PILLAR_TOL = 0.03  # box a counts as placed within this distance of its spot (m): the plank still spans
 WORKSPACE = Region(x=(0.32, 0.66), y=(-0.3, 0.3), yaw=(-0.5, 0.5))
 
 
@@ -62,6 +63,14 @@ class BuildBridge(Task):
             if state.pose(name)[2, 2] < 0.95:
                 return False, f"{name} toppled"
         return True, "bridge built"
+
+    def stages(self, state: SimState) -> dict[str, bool]:
+        a_target = _pillar_target(state.pose("white_box_b"))
+        placed = np.linalg.norm(state.pose("white_box_a")[:2, 3] - a_target[:2, 3]) < PILLAR_TOL
+        upright = all(state.pose(n)[2, 2] >= 0.95 for n in ("white_box_a", "white_box_b"))
+        on_both = state.touching("black_box", "white_box_a") and state.touching("black_box", "white_box_b")
+        return {"white_box_a beside white_box_b": bool(placed and upright),
+                "black_box on both white boxes": bool(on_both and not state.touching("black_box", "table"))}
 
 
 def _pillar_target(T_world_b: np.ndarray) -> np.ndarray:

@@ -86,6 +86,11 @@ class CoverObject(Task):
             return False, f"cloth covers {covered:.0%} of the box top (needs {COVER_THRESHOLD:.0%})"
         return True, f"cloth covers {covered:.0%} of the box top"
 
+    def stages(self, state: SimState) -> dict[str, bool]:
+        covered = cover_fraction(state.cloth_vertices("cloth"), state.pose("black_box"))
+        return {"cloth reaches the box top": covered > 0.0,
+                "cloth covers the box": covered >= COVER_THRESHOLD and state.pose("black_box")[2, 2] >= 0.95}
+
 
 def cover_fraction(vertices: np.ndarray, T_world_box: np.ndarray, spacing: float = CLOTH.spacing) -> float:
     """Share of a 7x7 grid on the box's top face that has a cloth vertex above it within one

@@ -130,12 +130,23 @@ class HangCup(Task):
         for cup in ("cup_a", "cup_b"):
             if state.touching(cup, "table"):
                 return False, f"{cup} touches the table"
-            touched = {PEG_GEOMS[g] for g in state.touched_geoms(cup, "rack") if g in PEG_GEOMS}
-            if len(touched) != 1:
+            peg = _hook_of(state, cup)
+            if peg is None:
                 return False, f"{cup} does not hang from a hook"
-            pegs.append(touched.pop())
+            pegs.append(peg)
         if pegs[0] == pegs[1]:
             return False, "both cups hang from the same hook"
         return True, "both cups hang from different hooks"
+
+    def stages(self, state: SimState) -> dict[str, bool]:
+        return {f"{cup} on a hook": _hook_of(state, cup) is not None for cup in ("cup_a", "cup_b")}
+
+
+def _hook_of(state: SimState, cup: str) -> int | None:
+    """The hook a cup hangs from: off the table and touching exactly one peg; else None."""
+    if state.touching(cup, "table"):
+        return None
+    touched = {PEG_GEOMS[g] for g in state.touched_geoms(cup, "rack") if g in PEG_GEOMS}
+    return touched.pop() if len(touched) == 1 else None
 
 

@@ -67,13 +67,25 @@ class PotFood(Task):
         return skill_1 + skill_2
 
     def success(self, state: SimState) -> tuple[bool, str]:
-        pot, stove, onion = state.pose("pot"), state.pose("stove"), state.pose("onion")
-        in_stove = np.linalg.inv(stove) @ pot[:, 3]
-        if not (abs(in_stove[0]) < STOVE_HALF[0] and abs(in_stove[1]) < STOVE_HALF[1]) or not state.touching("pot", "stove"):
+        if not _pot_on_stove(state):
             return False, "pot is not on the stove"
         if state.touching("pot", "table"):
             return False, "pot touches the table"
-        in_pot = np.linalg.inv(pot) @ onion[:, 3]
-        if np.hypot(in_pot[0], in_pot[1]) > POT_R or not 0.0 < in_pot[2] < POT_WALL_H:
+        if not _onion_in_pot(state):
             return False, "onion is not in the pot"
         return True, "onion in the pot, pot on the stove"
+
+    def stages(self, state: SimState) -> dict[str, bool]:
+        return {"onion in the pot": _onion_in_pot(state), "pot on the stove": _pot_on_stove(state)}
+
+
+def _pot_on_stove(state: SimState) -> bool:
+    """The pot's origin lies over the stove plate and the two touch."""
+    in_stove = np.linalg.inv(state.pose("stove")) @ state.pose("pot")[:, 3]
+    return bool(abs(in_stove[0]) < STOVE_HALF[0] and abs(in_stove[1]) < STOVE_HALF[1]) and state.touching("pot", "stove")
+
+
+def _onion_in_pot(state: SimState) -> bool:
+    """The onion's centre is inside the pot's wall cylinder (pot frame)."""
+    in_pot = np.linalg.inv(state.pose("pot")) @ state.pose("onion")[:, 3]
+    return bool(np.hypot(in_pot[0], in_pot[1]) <= POT_R and 0.0 < in_pot[2] < POT_WALL_H)
