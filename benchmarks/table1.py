@@ -12,12 +12,15 @@ cell with a result is skipped, so the table fills over several runs (`--tasks`, 
 The table is printed in the paper's layout with 95% Wilson intervals (32 trials) and the
 `1+aug` minus `1` difference with its Newcombe interval, then per cell the trials in which the
 policy moved or lifted any object, overall and per object (a sign of interaction where full
-success is 0/32), with the `1+aug` cell's difference against every source-demo cell. Two
-plots against the number of source demos: `OUT/<task>_success.png` (success) and
-`OUT/<task>_lifted.png` (trials that lifted any object).
+success is 0/32), and reached each of the task's sub-goals (`Task.stages`, e.g. "onion in the
+pot"), with the `1+aug` cell's difference against every source-demo cell. Two plots against
+the number of source demos: `OUT/<task>_success.png` (success) and `OUT/<task>_lifted.png`
+(trials that lifted any object). `--reevaluate` runs `policy eval` again on the selected cells
+that are done (their training is kept), for reports written before `policy eval` recorded what
+it records now; evaluation is seeded, so the outcomes are the same.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
-        [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32]
+        [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32] [--reevaluate]
 """
 
 from __future__ import annotations
@@ -104,13 +107,28 @@ def run_cell(task: str, cell: str, root: Path, args) -> dict:
         shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
         cli("policy", "train", str(data), "--out", str(run), "--steps", str(args.steps), "--seed", str(args.seed))
     train_s = time.perf_counter() - t0
-    cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
-    report = json.loads((run / "eval" / "eval.json").read_text())
+    report = evaluate(run, task, args)
     rotation = json.loads((run / "run.json").read_text())["policy_action_spec"].get("rotation")
     return {"task": task, "cell": cell, "successes": report["successes"], "trials": report["trials"],
             "steps": args.steps, "rotation": rotation, "num": args.num if cell == "1+aug" else None, "size": args.size,
             "seconds": round(time.perf_counter() - t0), "train_seconds": round(train_s),
             "finished": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def evaluate(run: Path, task: str, args) -> dict:
+    cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
+    return json.loads((run / "eval" / "eval.json").read_text())
+
+
+def reevaluate(path: Path, args) -> None:
+    """Evaluate a finished cell's run again; its outcome must not change (seeded evaluation)."""
+    cell = json.loads(path.read_text())
+    report = evaluate(path.parent.parent / "runs" / f"{cell['task']}_{cell['cell']}", cell["task"], args)
+    if (report["successes"], report["trials"]) != (cell["successes"], cell["trials"]):
+        raise SystemExit(f"{path}: re-evaluation gives {report['successes']}/{report['trials']}, "
+                         f"the cell recorded {cell['successes']}/{cell['trials']}")
+    path.write_text(json.dumps({**cell, "reevaluated": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
+    print(f"{cell['task']} {cell['cell']}: re-evaluated, {report['successes']}/{report['trials']}", flush=True)
 
 
 def table(results: dict[tuple[str, str], dict], tasks: list[str]) -> str:
@@ -148,6 +166,7 @@ def main() -> None:
     ap.add_argument("--size", default="96x96")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
+    ap.add_argument("--reevaluate", action="store_true", help="run policy eval again on the selected finished cells")
     args = ap.parse_args()
     tasks, cells = args.tasks.split(","), args.cells.split(",")
     for c in cells:
@@ -158,6 +177,8 @@ def main() -> None:
         for cell in cells:
             path = args.out / "cells" / f"{task}_{cell}.json"
             if path.exists():
+                if args.reevaluate:
+                    reevaluate(path, args)
                 continue
             result = run_cell(task, cell, args.out, args)
             path.write_text(json.dumps(result, indent=1))
@@ -182,22 +203,28 @@ def eval_reports(root: Path, task: str) -> dict[str, dict]:
 
 
 def interaction(root: Path, task: str) -> str:
-    """Per cell, the held-out trials in which the policy moved / lifted any object (from each run's
-    ``eval.json``), and the ``1+aug`` minus each source-demo cell's difference of each with its
-    Newcombe interval."""
+    """Per cell, the held-out trials in which the policy moved / lifted any object and reached each
+    of the task's stages (from each run's ``eval.json``; reports without ``stages`` show none),
+    and the ``1+aug`` minus each source-demo cell's difference of each with its Newcombe interval."""
     reports = eval_reports(root, task)
-    counts, lines = {}, [f"\n{task}: trials that moved / lifted any object (more than 3 cm), and per object"]
+    counts: dict[str, dict[str, tuple[int, int]]] = {}
+    lines = [f"\n{task}: trials that moved / lifted any object (more than 3 cm), and per object; trials that "
+             f"reached each stage"]
     for cell, report in reports.items():
-        trials = report["per_trial"]
-        m, li, n = sum(bool(t["moved"]) for t in trials), sum(bool(t["lifted"]) for t in trials), len(trials)
-        counts[cell] = (m, li, n)
+        trials, n = report["per_trial"], len(report["per_trial"])
+        counts[cell] = {"moved": (sum(bool(t["moved"]) for t in trials), n),
+                        "lifted": (sum(bool(t["lifted"]) for t in trials), n),
+                        **{f"stage '{s}'": (k, n) for s, k in report.get("stages", {}).items()}}
         per_object = ", ".join(f"{name} {report['moved'][name]}/{report['lifted'][name]}" for name in report["moved"])
-        lines.append(f"  {cell}: moved {m}/{n}, lifted {li}/{n}; moved/lifted per object: {per_object}")
+        stages = ", ".join(f"{s} {k}/{n}" for s, k in report.get("stages", {}).items()) or "not recorded"
+        lines.append(f"  {cell}: moved {counts[cell]['moved'][0]}/{n}, lifted {counts[cell]['lifted'][0]}/{n}; "
+                     f"moved/lifted per object: {per_object}; stages: {stages}")
     for base in (c for c in CELLS if c != "1+aug" and c in counts and "1+aug" in counts):
-        a, b = counts["1+aug"], counts[base]
-        for i, what in ((0, "moved"), (1, "lifted")):
-            d, lo, hi = newcombe(a[i], a[2], b[i], b[2])
-            lines.append(f"  1+aug minus {base}, {what}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
+        for what, (k1, n1) in counts["1+aug"].items():
+            if what in counts[base]:
+                d, lo, hi = newcombe(k1, n1, *counts[base][what])
+                lines.append(f"  1+aug minus {base}, {what}: {100 * d:+.1f} points "
+                             f"(95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
     return "\n".join(lines)
 
 
