@@ -17,7 +17,7 @@ pot"), with the `1+aug` cell's difference against every source-demo cell. Two pl
 the number of source demos: `OUT/<task>_success.png` (success) and `OUT/<task>_lifted.png`
 (trials that lifted any object). `--reevaluate` runs `policy eval` again on the selected cells
 that are done (their training is kept), for reports written before `policy eval` recorded what
-it records now; evaluation is seeded, so the outcomes are the same.
+it records now; evaluation is seeded, so it stops if any trial's previous outcome changes.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32] [--reevaluate]
@@ -102,7 +102,7 @@ def run_cell(task: str, cell: str, root: Path, args) -> dict:
         data = subset(sources, root / "data" / f"{task}_1+aug{args.num}", 1, [aug / "dataset"])
     else:
         data = subset(sources, root / "data" / f"{task}_{cell}", int(cell))
-    run = root / "runs" / f"{task}_{cell}"
+    run = run_dir(root, task, cell)
     if not run.exists():
         shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
         cli("policy", "train", str(data), "--out", str(run), "--steps", str(args.steps), "--seed", str(args.seed))
@@ -115,20 +115,30 @@ def run_cell(task: str, cell: str, root: Path, args) -> dict:
             "finished": time.strftime("%Y-%m-%d %H:%M")}
 
 
+def run_dir(root: Path, task: str, cell: str) -> Path:
+    """The ``policy train`` folder of a cell (its ``eval/eval.json`` is the cell's evaluation)."""
+    return root / "runs" / f"{task}_{cell}"
+
+
 def evaluate(run: Path, task: str, args) -> dict:
     cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
     return json.loads((run / "eval" / "eval.json").read_text())
 
 
-def reevaluate(path: Path, args) -> None:
-    """Evaluate a finished cell's run again; its outcome must not change (seeded evaluation)."""
+def reevaluate(path: Path, root: Path, args) -> None:
+    """Evaluate a finished cell's run again. Every trial's recorded outcome must come out the
+    same (seeded evaluation): each field of the previous ``eval.json``'s trials is compared."""
     cell = json.loads(path.read_text())
-    report = evaluate(path.parent.parent / "runs" / f"{cell['task']}_{cell['cell']}", cell["task"], args)
-    if (report["successes"], report["trials"]) != (cell["successes"], cell["trials"]):
-        raise SystemExit(f"{path}: re-evaluation gives {report['successes']}/{report['trials']}, "
-                         f"the cell recorded {cell['successes']}/{cell['trials']}")
+    run = run_dir(root, cell["task"], cell["cell"])
+    before = json.loads((run / "eval" / "eval.json").read_text())["per_trial"]
+    report = evaluate(run, cell["task"], args)
+    changed = [t["index"] for t, old in zip(report["per_trial"], before) if any(t.get(k) != v for k, v in old.items())]
+    if changed or len(before) != len(report["per_trial"]):
+        raise SystemExit(f"{run}: re-evaluation changed the outcome of trials {changed} "
+                         f"({len(before)} trials before, {len(report['per_trial'])} now)")
     path.write_text(json.dumps({**cell, "reevaluated": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
-    print(f"{cell['task']} {cell['cell']}: re-evaluated, {report['successes']}/{report['trials']}", flush=True)
+    print(f"{cell['task']} {cell['cell']}: re-evaluated, {len(before)} trials as before, "
+          f"{report['successes']}/{report['trials']}", flush=True)
 
 
 def table(results: dict[tuple[str, str], dict], tasks: list[str]) -> str:
@@ -178,7 +188,7 @@ def main() -> None:
             path = args.out / "cells" / f"{task}_{cell}.json"
             if path.exists():
                 if args.reevaluate:
-                    reevaluate(path, args)
+                    reevaluate(path, args.out, args)
                 continue
             result = run_cell(task, cell, args.out, args)
             path.write_text(json.dumps(result, indent=1))
@@ -198,7 +208,7 @@ def main() -> None:
 
 def eval_reports(root: Path, task: str) -> dict[str, dict]:
     """Cell -> the ``eval.json`` of its run, for the cells that have one."""
-    paths = {cell: root / "runs" / f"{task}_{cell}" / "eval" / "eval.json" for cell in CELLS}
+    paths = {cell: run_dir(root, task, cell) / "eval" / "eval.json" for cell in CELLS}
     return {cell: json.loads(p.read_text()) for cell, p in paths.items() if p.is_file()}
 
 

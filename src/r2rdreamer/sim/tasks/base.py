@@ -17,6 +17,7 @@ from r2rdreamer.sim.expert import Waypoint
 
 EVALUATION_SEED = 20_260_000  # evaluation configurations are drawn from seeds EVALUATION_SEED + i
 NUM_EVALUATION = 32
+UPRIGHT_COS = 0.95  # an object stands upright while its z axis is within about 18 degrees of vertical
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,10 @@ class SimState:
 
     def pose(self, name: str) -> np.ndarray:
         return self._env.object_pose(name)
+
+    def upright(self, name: str) -> bool:
+        """Whether the object's z axis is within ``UPRIGHT_COS`` of vertical (it has not toppled)."""
+        return bool(self.pose(name)[2, 2] >= UPRIGHT_COS)
 
     def touching(self, a: str, b: str) -> bool:
         """Whether objects ``a`` and ``b`` (or ``"table"``) are in contact."""

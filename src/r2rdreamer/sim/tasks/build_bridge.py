@@ -60,14 +60,14 @@ class BuildBridge(Task):
         if not (on_a and on_b):
             return False, "black box does not rest on both white boxes"
         for name in ("white_box_a", "white_box_b"):
-            if state.pose(name)[2, 2] < 0.95:
+            if not state.upright(name):
                 return False, f"{name} toppled"
         return True, "bridge built"
 
     def stages(self, state: SimState) -> dict[str, bool]:
         a_target = _pillar_target(state.pose("white_box_b"))
         placed = np.linalg.norm(state.pose("white_box_a")[:2, 3] - a_target[:2, 3]) < PILLAR_TOL
-        upright = all(state.pose(n)[2, 2] >= 0.95 for n in ("white_box_a", "white_box_b"))
+        upright = state.upright("white_box_a") and state.upright("white_box_b")
         on_both = state.touching("black_box", "white_box_a") and state.touching("black_box", "white_box_b")
         return {"white_box_a beside white_box_b": bool(placed and upright),
                 "black_box on both white boxes": bool(on_both and not state.touching("black_box", "table"))}

@@ -78,10 +78,9 @@ class CoverObject(Task):
         ]
 
     def success(self, state: SimState) -> tuple[bool, str]:
-        box = state.pose("black_box")
-        if box[2, 2] < 0.95:
+        if not state.upright("black_box"):
             return False, "black box toppled"
-        covered = cover_fraction(state.cloth_vertices("cloth"), box)
+        covered = cover_fraction(state.cloth_vertices("cloth"), state.pose("black_box"))
         if covered < COVER_THRESHOLD:
             return False, f"cloth covers {covered:.0%} of the box top (needs {COVER_THRESHOLD:.0%})"
         return True, f"cloth covers {covered:.0%} of the box top"
@@ -89,7 +88,7 @@ class CoverObject(Task):
     def stages(self, state: SimState) -> dict[str, bool]:
         covered = cover_fraction(state.cloth_vertices("cloth"), state.pose("black_box"))
         return {"cloth reaches the box top": covered > 0.0,
-                "cloth covers the box": covered >= COVER_THRESHOLD and state.pose("black_box")[2, 2] >= 0.95}
+                "cloth covers the box": covered >= COVER_THRESHOLD and state.upright("black_box")}
 
 
 def cover_fraction(vertices: np.ndarray, T_world_box: np.ndarray, spacing: float = CLOTH.spacing) -> float:
