@@ -51,7 +51,7 @@ class CollisionTest:
             acting = involved(seg)
             for f in range(seg.start, seg.end):
                 clearance[f] = self.distances(f, acting, source.joints[f], float(source.gripper_state[f]),
-                                              source.states[f], eye, 2 * config.collision_margin)
+                                              np.eye(4), eye, 2 * config.collision_margin)
         w = config.source_window
         pad = np.pad(clearance, ((w, w), (0, 0), (0, 0)), constant_values=np.inf)
         self.source_clearance = np.min(np.stack([pad[i:i + len(clearance)] for i in range(2 * w + 1)]), axis=0)
@@ -63,10 +63,11 @@ class CollisionTest:
             self._trees[key] = Obstacles({k: transform_points(X, p)}) if p is not None and len(p) else None
         return self._trees[key]
 
-    def distances(self, f: int, acting: set[int], q: np.ndarray, gripper: float, T_world_ee: np.ndarray,
+    def distances(self, f: int, acting: set[int], q: np.ndarray, gripper: float, hand: np.ndarray,
                   X: np.ndarray | list[np.ndarray], bound: float) -> np.ndarray:
         """``(2, K)`` smallest distances from the arm (at ``q`` / ``gripper``; row 0) and from the
-        object it holds (moved with ``T_world_ee``; row 1) to each object ``ids[j]`` moved by
+        object it holds (its source points moved by ``hand (4, 4)``, see ``Trajectory.hand``;
+        row 1) to each object ``ids[j]`` moved by
         ``X[j]``, at an edited frame showing source frame ``f``; ``inf`` beyond ``bound`` and for
         objects not in play."""
         out = np.full((2, len(self.ids)), np.inf)
@@ -83,18 +84,18 @@ class CollisionTest:
         src = self.source
         carried = None
         if h is not None and f in src.held_points and h not in src.deformable:  # as the source shows it, moved with the EE
-            carried = transform_points(T_world_ee @ np.linalg.inv(src.states[f]), src.held_points[f])
+            carried = transform_points(hand, src.held_points[f])
         for j, t in trees.items():
             out[0, j] = t.distance(arm, bound)
             if carried is not None:
                 out[1, j] = t.distance(carried, bound)
         return out
 
-    def hits(self, f: int, acting: set[int], q: np.ndarray, gripper: float, T_world_ee: np.ndarray,
+    def hits(self, f: int, acting: set[int], q: np.ndarray, gripper: float, hand: np.ndarray,
              X: np.ndarray | list[np.ndarray]) -> set[int]:
         """Objects collided with at an edited frame showing source frame ``f`` (see the module)."""
         margin = self.config.collision_margin
-        d = self.distances(f, acting, q, gripper, T_world_ee, X, margin)
+        d = self.distances(f, acting, q, gripper, hand, X, margin)
         bad = ((d < margin) & (d < self.source_clearance[f] - self.config.source_slack)).any(axis=0)
         return {self.ids[j] for j in np.flatnonzero(bad)}
 
@@ -102,10 +103,11 @@ class CollisionTest:
         """Positions (in ``segs``, the parse with gaps) of the segments of ``traj`` where something
         is hit."""
         out: set[int] = set()
+        hand = traj.hand(self.source.states)
         for row in traj.segments:
             acting = involved(segs[row.key])
             for i in range(row.start, row.end):
-                if self.hits(int(traj.source_frames[i]), acting, q[i], float(traj.gripper_state[i]), traj.states[i], X[i]):
+                if self.hits(int(traj.source_frames[i]), acting, q[i], float(traj.gripper_state[i]), hand[i], X[i]):
                     out.add(row.key)
                     break
         return out

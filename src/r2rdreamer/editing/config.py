@@ -3,7 +3,9 @@
 Ranges are closed intervals ``(low, high)``; translations in metres, angles in radians. Object
 transform ranges are relative to each object's source pose: a sampled transform moves the
 object by ``(x, y, z)`` in the world frame and turns it by ``(roll, pitch, yaw)`` about its
-own centre (planar + yaw by default).
+own centre (planar + yaw by default). A placement region (``sampling.regions``) instead
+bounds where an object's centre may land in the world frame: "anywhere in this area of the
+table".
 """
 
 from __future__ import annotations
@@ -56,6 +58,28 @@ class TransformRange:
 
 
 @dataclass(frozen=True)
+class PlacementRegion:
+    """Where an object may be placed, in the world frame: its centre (the mean of its lifted
+    points at the first frame) lands uniformly in ``x`` x ``y`` (m), and it turns by ``yaw``
+    (rad) about that centre, relative to its source pose (a partial point cloud has no
+    absolute heading). ``yaw = None`` keeps the object's ``objects`` yaw range."""
+
+    x: Interval
+    y: Interval
+    yaw: Interval | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "yaw"):
+            value = getattr(self, name)
+            if value is not None and value[0] > value[1]:
+                raise ValueError(f"{name}: low {value[0]} is above high {value[1]}")
+
+    def contains(self, xy: np.ndarray, slack: float = 1e-9) -> bool:
+        """Whether the world point ``xy (2,)`` lies in the region's box."""
+        return bool(self.x[0] - slack <= xy[0] <= self.x[1] + slack and self.y[0] - slack <= xy[1] <= self.y[1] + slack)
+
+
+@dataclass(frozen=True)
 class SamplingConfig:
     """Attributes:
         objects: object name (or ``default``) -> its transform range.
@@ -67,6 +91,13 @@ class SamplingConfig:
         min_in_view: fraction of each object's points that must project into the image.
         table: ``(x_min, x_max, y_min, y_max)`` of the support surface (world, m); None =
             estimated from the source's environment points on the support plane.
+        regions: object name -> world-frame placement region of its initial pose (replaces
+            that object's x / y range; see ``PlacementRegion``). A group of objects that move
+            together is placed by its first object's region; every object with a region must
+            end inside it (else ``out_of_region``).
+        placement_tries: placements drawn inside the sampler per candidate until one passes the
+            static tests (overlap, off_table, out_of_region, out_of_view); these draws cost no
+            candidate, only their rejections are counted.
     """
 
     objects: dict[str, TransformRange] = field(default_factory=lambda: {"default": TransformRange()})
@@ -76,10 +107,14 @@ class SamplingConfig:
     footprint_cell: float = 0.005
     min_in_view: float = 0.95
     table: tuple[float, float, float, float] | None = None
+    regions: dict[str, PlacementRegion] = field(default_factory=dict)
+    placement_tries: int = 100
 
     def __post_init__(self) -> None:
         if self.attempts < 1:
             raise ValueError(f"attempts must be at least 1, got {self.attempts}")
+        if self.placement_tries < 1:
+            raise ValueError(f"placement_tries must be at least 1, got {self.placement_tries}")
 
     def range_of(self, name: str) -> TransformRange:
         return self.objects.get(name, self.objects.get("default", TransformRange()))
@@ -101,6 +136,14 @@ class MotionConfig:
             None = each joint's URDF velocity limit over the demo's frame rate (or
             ``FALLBACK_JOINT_STEP`` where the URDF gives none).
         ik_restarts: random restarts when the warm-started IK of a frame fails.
+        retime_rounds: times a regenerated motion whose joints would step more than
+            ``max_joint_step`` is slowed down (stretched by the excess) and solved again
+            before the candidate is rejected (``joint_jump``); 0 = reject at once.
+        grip_symmetry: axis of the end-effector frame about which the gripper is symmetric
+            under a half turn (a parallel-jaw gripper: its approach axis, ``[0, 0, 1]`` for the
+            Panda's TCP). Each carry (a grasp, the motion and the placement that follows) then
+            uses whichever of the two equivalent orientations keeps the arm's joints nearer the
+            source's and inside their limits. None = never turn the grasp.
     """
 
     lifts: tuple[float, ...] = (0.0, 0.04, 0.08)
@@ -112,10 +155,16 @@ class MotionConfig:
     min_frames: int = 3
     max_joint_step: float | None = None
     ik_restarts: int = 4
+    retime_rounds: int = 3
+    grip_symmetry: tuple[float, float, float] | None = (0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
         if not self.lifts:
             raise ValueError("lifts needs at least one transit height")
+        if self.retime_rounds < 0:
+            raise ValueError(f"retime_rounds must be at least 0, got {self.retime_rounds}")
+        if self.grip_symmetry is not None and not np.linalg.norm(self.grip_symmetry) > 0:
+            raise ValueError("grip_symmetry must be a non-zero axis or null")
 
 
 @dataclass(frozen=True)

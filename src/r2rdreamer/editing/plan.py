@@ -8,7 +8,7 @@ to the points lifted at the shown source frame (``P^ = X P``).
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,8 @@ class EditPlan:
     Attributes:
         source_episode, seed, source_index, augment_index: what the plan was drawn from; the
             plan is a function of these (and the config) alone.
-        attempts: candidates drawn until this one passed; rejections: reason -> count.
+        attempts: candidates drawn until this one passed; rejections: reason -> count (static
+            rejections inside the sampler included); details: ``"reason: detail"`` -> count.
         object_ids / object_names: the task objects, in the order of ``object_transforms``.
         group_offsets: transform group -> sampled ``(x, y, z, roll, pitch, yaw)``.
         initial_transforms: object id -> ``(4, 4)`` transform of its initial pose.
@@ -56,6 +57,7 @@ class EditPlan:
     gripper_action: np.ndarray
     joint_positions: np.ndarray
     object_transforms: np.ndarray
+    details: dict[str, int] = field(default_factory=dict)
 
     @property
     def num_frames(self) -> int:
@@ -105,6 +107,7 @@ class EditPlan:
         return {
             "source_episode": self.source_episode, "seed": self.seed, "source_index": self.source_index,
             "augment_index": self.augment_index, "attempts": self.attempts, "rejections": dict(self.rejections),
+            "rejection_details": dict(self.details),
             "group_offsets": {self.group_label(g): list(v) for g, v in self.group_offsets.items()},
             "initial_transforms": {self.object_names[j]: self.initial_transforms[k].tolist()
                                    for j, k in enumerate(self.object_ids)},
