@@ -17,6 +17,7 @@ from r2rdreamer.robot.model import IKResult, RobotModel
 
 BRIDGE_STEPS = 4  # sub-poses tried between two frames before IK restarts from random configurations
 RETIME_MARGIN = 1.1  # a motion slowed down for a joint step is slowed this much more than the excess
+MAX_STRETCH = 3.0  # a step needing more than this is a change of IK branch, not speed: not retimed
 
 
 def joint_step_bound(robot: RobotModel, fps: float, step: float | None) -> np.ndarray:
@@ -96,8 +97,8 @@ class TrajectoryIK:
     def jumps(self, traj: Trajectory, q: np.ndarray) -> tuple[dict[int, float], Rejection] | None:
         """None when no joint steps more than ``max_step`` between frames; else the regenerated
         motions to slow down (position in the parse -> factor on their frame count; empty when
-        a step lies in a skill, whose source timing is kept) and the rejection to use when that
-        is not done."""
+        a step lies in a skill, whose source timing is kept, or is more than ``MAX_STRETCH``
+        times the bound) and the rejection to use when that is not done."""
         if len(q) < 2:
             return None
         ratio = np.abs(np.diff(q, axis=0)) / self.max_step  # (T'-1, J)
@@ -110,7 +111,7 @@ class TrajectoryIK:
         fixable = True
         for i in np.flatnonzero(over):
             motions = {int(keys[i]), int(keys[i + 1])} & regenerated
-            if not motions:
+            if not motions or ratio[i].max() * RETIME_MARGIN > MAX_STRETCH:
                 fixable = False
             for k in motions:
                 slower[k] = max(slower.get(k, 1.0), float(ratio[i].max()) * RETIME_MARGIN)

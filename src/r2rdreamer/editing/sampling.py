@@ -31,7 +31,7 @@ from r2rdreamer.editing.collision import CollisionTest
 from r2rdreamer.editing.config import EditConfig, PlacementRegion, TransformRange
 from r2rdreamer.editing.diagnose import REASONS, Rejection, SegmentLabels
 from r2rdreamer.editing.feasibility import fraction_in_view, off_table, overlapping_pairs
-from r2rdreamer.editing.kinematics import TrajectoryIK, half_turn
+from r2rdreamer.editing.kinematics import MAX_STRETCH, TrajectoryIK, half_turn
 from r2rdreamer.editing.plan import EditPlan
 from r2rdreamer.editing.segments import PLACE, held_per_frame
 from r2rdreamer.editing.source import EditSource
@@ -253,8 +253,9 @@ class Planner:
                 slower, rejection = jumps
                 if not slower or rounds >= m.retime_rounds:
                     return rejection
-                for k, factor in slower.items():
-                    stretch[k] = stretch.get(k, 1.0) * factor
+                stretch = {**stretch, **{k: stretch.get(k, 1.0) * f for k, f in slower.items()}}
+                if max(stretch.values()) > MAX_STRETCH:
+                    return rejection
                 rounds += 1
                 continue
             X = object_transforms(self.source, traj, initial, self.ids)
