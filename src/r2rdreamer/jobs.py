@@ -61,6 +61,7 @@ class JobResult:
     pivots: dict[str, list] = field(default_factory=dict)  # object name -> source centre (placement map)
     table: tuple[float, float, float, float] | None = None
     source: str = ""  # the source episode id (set by the caller)
+    details: dict[str, int] = field(default_factory=dict)  # "reason: detail" -> rejected candidates
 
     def to_dict(self) -> dict[str, Any]:
         return {**dataclasses.asdict(self), "seconds": dict(self.seconds),
@@ -114,7 +115,8 @@ class SourceJobs:
         t0 = times.add("plan", t0)
         ep_id = augmented_id(self.episode.episode_id, i)
         if isinstance(plan, PlanFailure):
-            return self._record(ep_id, JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds))
+            return self._record(ep_id, JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds,
+                                                 details=plan.details))
         episode, store = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
                                      keep_control=i < spec.previews, store_root=self.run.scratch)
         try:
@@ -128,7 +130,8 @@ class SourceJobs:
         finally:
             store.close()
         placement = {plan.object_names[j]: plan.initial_transforms[k].tolist() for j, k in enumerate(plan.object_ids)}
-        return self._record(ep_id, JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds))
+        return self._record(ep_id, JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds,
+                                             details=plan.details))
 
 
     def close(self) -> None:

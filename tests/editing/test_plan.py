@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from r2rdreamer.editing.config import EditConfig, MotionConfig, SamplingConfig, TransformRange, VariationConfig
-from r2rdreamer.editing.sampling import Candidate, PlanFailure, Planner
+from r2rdreamer.editing.sampling import Candidate, PlanFailure, Planner, Rejection
 from r2rdreamer.editing.segments import GRASP, PLACE
 from r2rdreamer.editing.session import plan_many
 from r2rdreamer.editing.source import EditSource
@@ -23,19 +23,6 @@ from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
 STILL = EditConfig(sampling=SamplingConfig(objects={"default": TransformRange.zero()}),
                    variation=VariationConfig(robot_start=(0.0, 0.0)))
-
-
-@pytest.fixture(scope="module")
-def pot_food():
-    task = make_task("pot_food")
-    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], (160, 120))
-    poses = task.sample_poses(np.random.default_rng(0))
-    rec = record_demo(env, poses, "e", seed=0)
-    robot = robot_model(rec.episode.robot.description)
-    scene = SourceScene(rec.episode, robot).prepare(stride=4)
-    yield scene, EditSource.from_scene(scene), poses
-    rec.store.close()
-    env.close()
 
 
 @pytest.fixture(scope="module")
@@ -84,10 +71,14 @@ def test_held_objects_follow_the_edited_gripper_and_rest_where_released(pot_food
     after = int(np.flatnonzero(plan.source_frames == place_onion.end - 1)[-1])
     np.testing.assert_allclose(X[after, j_onion], X[after, j_pot], atol=1e-9)
     np.testing.assert_allclose(X[-1, j_onion], X[-1, j_pot], atol=1e-9)
-    # actions and observations agree: each regenerated motion frame observes the last command
+    # actions and observations agree: in a regenerated motion the observed pose tracks the last
+    # command like a servo, its error halving every frame (no jump to the command, no stall)
     for row in plan.segments:
-        if row.lift is not None:
-            np.testing.assert_allclose(plan.states[row.start + 1:row.end], plan.commands[row.start:row.end - 1])
+        if row.lift is not None and row.start > 0:
+            err = np.linalg.norm(plan.states[row.start:row.end, :3, 3] - plan.commands[row.start - 1:row.end - 1, :3, 3],
+                                 axis=1)
+            e0 = np.linalg.norm(plan.states[row.start - 1, :3, 3] - plan.commands[row.start - 1, :3, 3])
+            np.testing.assert_allclose(err, e0 * 0.5 ** np.arange(1, len(err) + 1), atol=1e-9)
 
 
 def test_the_unedited_plan_is_the_source_demo(bridge):
@@ -113,30 +104,36 @@ def test_infeasible_candidates_are_rejected_with_their_reason(pot_food):
     onion, pot, stove = (f"obj:{k}" for k in (1, 2, 3))
     planner = Planner(source, scene.robot)
     rng = np.random.default_rng(0)
-    assert not isinstance(planner.check(_candidate(planner), rng), str)
-    # the onion moved onto the pot's spot
+    assert planner.static_rejection(_candidate(planner)) is None
+    assert not isinstance(planner.check(_candidate(planner), rng), Rejection)
+    # the onion moved onto the pot's spot: rejected by the sampler's static test, naming both
     d = source.pivots[2] - source.pivots[1]
-    assert planner.check(_candidate(planner, **{onion: [d[0], d[1], 0, 0, 0, 0]}), rng) == "overlap"
+    assert planner.static_rejection(_candidate(planner, **{onion: [d[0], d[1], 0, 0, 0, 0]})) == \
+        Rejection("overlap", "onion and pot")
     # the onion moved beyond the arm's reach (table and view tests relaxed so that IK decides)
     loose = dataclasses.replace(planner.config, sampling=SamplingConfig(min_in_view=0.0, table=(-5.0, 5.0, -5.0, 5.0)))
     far = Planner(source, scene.robot, loose)
-    assert far.check(_candidate(far, **{onion: [0.5, 0.3, 0, 0, 0, 0]}), rng) == "unreachable"
+    result = far.check(_candidate(far, **{onion: [0.5, 0.3, 0, 0, 0, 0]}), rng)
+    assert result.reason == "unreachable" and "grasp of onion" in result.detail
     # the stove lifted into the path the arm carries the onion along (SE(3) edits are allowed)
     top = source.states[[s.end - 1 for s in source.segments if s.kind == GRASP][0]][:3, 3]
     target = 0.5 * (top + source.pivots[2]) + [0.0, 0.0, 0.2]
     lift = target - source.pivots[3]
-    assert planner.check(_candidate(planner, **{stove: [*lift, 0, 0, 0]}), rng) == "collision"
-    # joint steps above the bound
+    assert planner.check(_candidate(planner, **{stove: [*lift, 0, 0, 0]}), rng).reason == "collision"
+    # joint steps above the bound in the moved skills: retiming the motions cannot help
     jumpy = Planner(source, scene.robot, dataclasses.replace(STILL, motion=MotionConfig(max_joint_step=1e-3)))
-    assert jumpy.check(_candidate(jumpy), rng) == "joint_jump"
+    result = jumpy.check(_candidate(jumpy), rng)
+    assert result.reason == "joint_jump" and result.detail.startswith("panda_joint")
 
 
 def test_rejections_are_counted_and_a_hopeless_config_fails_cleanly(pot_food):
     scene, source, _ = pot_food
-    crowded = EditConfig(sampling=SamplingConfig(objects={"default": TransformRange(x=(0.3, 0.3), y=(0.3, 0.3))},
-                                                 attempts=3))
+    crowded = EditConfig(sampling=SamplingConfig(objects={"default": TransformRange(x=(2.0, 2.0), y=(2.0, 2.0))},
+                                                 attempts=3, placement_tries=5))
     result = Planner(source, scene.robot, crowded).plan(0, 0, 0)
-    assert isinstance(result, PlanFailure) and result.attempts == 3 and sum(result.rejections.values()) == 3
+    # every draw of every candidate is rejected by the sampler and counted, with its detail
+    assert isinstance(result, PlanFailure) and result.attempts == 3 and sum(result.rejections.values()) == 15
+    assert sum(result.details.values()) == 15 and all(":" in k for k in result.details)
 
 
 def test_plans_are_identical_for_one_or_two_workers_and_feed_the_projection(bridge):

@@ -19,7 +19,7 @@ from r2rdreamer.commands.options import parse_size
 from r2rdreamer.commands.plan import _indices
 from r2rdreamer.completion.base import completion_from_config
 from r2rdreamer.config import RunConfig, dump_run_config, load_run_config
-from r2rdreamer.editing.sampling import REASONS
+from r2rdreamer.editing.diagnose import REASONS, advice
 from r2rdreamer.errors import InputError, input_context
 from r2rdreamer.jobs import JobResult, SourceSpec, run_jobs
 from r2rdreamer.pipeline import augmented_id, check_source
@@ -141,17 +141,30 @@ def run_augment(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace, config: RunConfig, results: list[JobResult]) -> dict:
     """The run summary over every job (``results`` in source, augment-index order)."""
-    seconds, rejections, failed = Counter(), Counter(), {}
+    seconds, rejections, details, failed = Counter(), Counter(), Counter(), {}
+    per_source: dict[str, dict] = {}
     for r in results:
         seconds.update(r.seconds)
         rejections.update(r.rejections)
+        details.update(r.details)
+        src = per_source.setdefault(r.source, {"requested": 0, "produced": 0, "attempts": 0, "rejections": Counter(),
+                                               "details": Counter()})
+        src["requested"] += 1
+        src["produced"] += r.episode_id is not None
+        src["attempts"] += r.attempts
+        src["rejections"].update(r.rejections)
+        src["details"].update(r.details)
         if r.episode_id is None:
             failed.setdefault(r.source, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
                                                    "rejections": r.rejections})
     produced = [r.episode_id for r in results if r.episode_id is not None]
     return {
         "requested": len(results), "produced": len(produced), "attempts": sum(r.attempts for r in results),
-        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "failed_plans": failed,
+        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "advice": advice(details),
+        "per_source": {k: {**v, "rejections": {r: v["rejections"][r] for r in REASONS if v["rejections"][r]},
+                           "details": dict(v["details"].most_common()), "advice": advice(v["details"])}
+                       for k, v in per_source.items()},
+        "failed_plans": failed,
         "seconds": dict(seconds), "workers": args.workers, "format": config.output.format, "completion": args.completion,
         "config": config.digest(), "episodes": produced,
     }
@@ -161,5 +174,6 @@ def _check_produced(report: dict, run: RunDir) -> None:
     """A run that produced nothing is refused (exit 2), its report kept for the diagnosis."""
     if report.get("produced") == 0:
         counts = ", ".join(f"{k} {v}" for k, v in report.get("rejections", {}).items()) or "none"
-        raise InputError(f"no feasible plan in {report.get('attempts', 0)} candidates (rejections: {counts}); widen or "
-                         f"loosen editing.sampling, see {run.report}", str(run.root))
+        first = (report.get("advice") or ["widen or loosen editing.sampling"])[0]
+        raise InputError(f"no feasible plan in {report.get('attempts', 0)} candidates (rejections: {counts}); commonest: "
+                         f"{first}; see {run.report}", str(run.root))

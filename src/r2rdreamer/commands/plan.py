@@ -15,7 +15,8 @@ from pathlib import Path
 
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.config import load_run_config
-from r2rdreamer.editing.sampling import REASONS, PlanFailure
+from r2rdreamer.editing.diagnose import REASONS, advice
+from r2rdreamer.editing.sampling import PlanFailure
 from r2rdreamer.editing.segments import format_table
 from r2rdreamer.editing.session import plan_source
 from r2rdreamer.errors import InputError, input_context
@@ -61,6 +62,7 @@ def run_plan(args: argparse.Namespace) -> int:
         raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))
     rows, rejections, failed = [], Counter(), 0
     for index in _indices(args.episodes, len(reader)):
+        details: Counter[str] = Counter()
         ep = reader.episode(index)
         with input_context(f"{args.src}: episode {ep.episode_id}"):
             scene = SourceScene(ep, robot_model(ep.robot.description, args.urdf), args.camera)
@@ -68,6 +70,7 @@ def run_plan(args: argparse.Namespace) -> int:
         print(f"episode {ep.episode_id} ({ep.num_frames} frames)\n{format_table(list(source.segments), ep.object_names)}")
         for p in plans:
             rejections.update(p.rejections)
+            details.update(p.details)
             if isinstance(p, PlanFailure):
                 failed += 1
                 print(f"  plan {p.augment_index}: none feasible in {p.attempts} candidates {p.rejections}")
@@ -76,6 +79,11 @@ def run_plan(args: argparse.Namespace) -> int:
             else:
                 print(f"  plan {p.augment_index}: {p.num_frames} frames, found after {p.attempts} candidate(s)")
                 rows.append(p.to_dict())
+        made = sum(not isinstance(p, PlanFailure) for p in plans)
+        if details and (made < len(plans) or sum(p.attempts for p in plans) > 2 * len(plans)):
+            print(f"  {made} of {len(plans)} plans; why candidates were rejected, commonest first:")
+            for line in advice(details):
+                print(f"    {line}")
     counts = ", ".join(f"{r} {rejections[r]}" for r in REASONS if rejections[r]) or "none"
     print(f"{len(rows) - failed} plans, {failed} without a feasible candidate; rejected candidates: {counts}")
     if args.out is not None:

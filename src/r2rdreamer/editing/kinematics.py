@@ -119,11 +119,17 @@ class TrajectoryIK:
         rejection = Rejection("joint_jump", f"{self.robot.joint_names[j]} in {self.labels.of(int(keys[i + 1]))}")
         return (slower if fixable else {}), rejection
 
-    def closer_turn(self, target: np.ndarray, q_source: np.ndarray, flip: np.ndarray) -> np.ndarray:
-        """Identity or ``flip``: whichever lets IK reach ``target @ F`` from ``q_source`` with the
-        smaller largest joint change (identity when neither or only it is reached)."""
-        plain = self.robot.ik(target, q_source, restarts=0)
-        turned = self.robot.ik(target @ flip, q_source, restarts=0)
-        if turned.success and (not plain.success or np.abs(turned.q - q_source).max() < np.abs(plain.q - q_source).max()):
-            return flip
-        return np.eye(4)
+    def closer_turn(self, targets: list[np.ndarray], q_source: np.ndarray, flip: np.ndarray) -> np.ndarray:
+        """Identity or ``flip``: whichever lets IK reach every pose ``targets[i] @ F`` from
+        ``q_source[i] (J,)`` with the smaller largest joint change over them (identity on a tie,
+        and when the turned poses are not all reached)."""
+        def cost(F: np.ndarray) -> float:
+            worst = 0.0
+            for T, q in zip(targets, q_source):
+                r = self.robot.ik(T @ F, q, restarts=0)
+                if not r.success:
+                    return np.inf
+                worst = max(worst, float(np.abs(r.q - q).max()))
+            return worst
+
+        return flip if cost(flip) < cost(np.eye(4)) else np.eye(4)

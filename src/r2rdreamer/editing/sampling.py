@@ -215,21 +215,21 @@ class Planner:
 
     def turns(self, skills: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
         """Skill position -> the gripper's turn ``F`` (identity or a half turn about
-        ``motion.grip_symmetry``), one per carry: whichever reaches the carry's first event pose
-        with joints nearer the source's (see ``TrajectoryIK.closer_turn``)."""
+        ``motion.grip_symmetry``), one per carry: whichever reaches the carry's event poses with
+        the joints nearest the source's (``TrajectoryIK.closer_turn``)."""
         axis = self.config.motion.grip_symmetry
         if axis is None:
             return {}
-        flip, out, chosen = half_turn(np.asarray(axis, dtype=np.float64)), {}, {}
+        members: dict[int, list[int]] = {}
         for j, s in enumerate(self.segs):
-            c = self.carries[j]
-            if not s.is_skill or c is None:
-                continue
-            if c not in chosen:
-                e = s.event if s.event is not None else s.start
-                target = skills[j] @ self.source.states[e]
-                chosen[c] = self.ik.closer_turn(target, self.source.joints[e], flip)
-            out[j] = chosen[c]
+            if s.is_skill and self.carries[j] is not None:
+                members.setdefault(self.carries[j], []).append(j)
+        flip, out = half_turn(np.asarray(axis, dtype=np.float64)), {}
+        for js in members.values():
+            events = [self.segs[j].event if self.segs[j].event is not None else self.segs[j].start for j in js]
+            targets = [skills[j] @ self.source.states[e] for j, e in zip(js, events)]
+            F = self.ik.closer_turn(targets, self.source.joints[events], flip)
+            out.update({j: F for j in js})
         return out
 
     # ------------------------------------------------------------------- plan
