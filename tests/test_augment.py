@@ -125,6 +125,12 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
         assert "no feasible plan in 2 candidates" in err and len(err.splitlines()) == 1, err
         report = json.loads((out / "augment_report.json").read_text())
         assert report["produced"] == 0 and report["failed_plans"]["e"][0]["attempts"] == 2
+        # the reasons per source, with their details and the setting to change
+        per = report["per_source"]["e"]
+        assert per["requested"] == 1 and per["produced"] == 0 and per["attempts"] == 2
+        assert sum(per["details"].values()) == sum(per["rejections"].values()) > 0
+        assert per["advice"] and per["advice"][0].split(":")[0] in per["rejections"]
+        assert "commonest: " + report["advice"][0].split(" (")[0] in err
         assert not (out / "dataset").exists() and not (out / ".staging").exists()
 
 

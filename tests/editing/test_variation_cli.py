@@ -58,3 +58,23 @@ def test_plan_command_prints_the_parse_and_writes_plans(sim_demo, tmp_path, caps
     cfg.write_text("edting: {}\n")
     assert main(["plan", str(src), "--config", str(cfg)]) == 2
     assert "bad.yaml: unknown key 'edting'" in capsys.readouterr().err
+
+
+def test_plan_command_says_why_a_source_yields_no_plan(sim_demo, tmp_path, capsys):
+    ep, _ = sim_demo
+    src = tmp_path / "src"
+    write_dataset(iter([ep]), src, "folder")
+    cfg = tmp_path / "far.yaml"
+    cfg.write_text("editing:\n  sampling:\n    attempts: 2\n    placement_tries: 3\n"
+                   "    objects: {default: {x: [2.0, 2.0], y: [0.0, 0.0]}}\n")
+    assert main(["plan", str(src), "--num", "1", "--config", str(cfg)]) == 0
+    text = capsys.readouterr().out
+    assert "plan 0: none feasible in 2 candidates" in text
+    assert "0 of 1 plans; why candidates were rejected, commonest first:" in text
+    advice = text.split("commonest first:")[1].strip().splitlines()
+    assert advice[0].strip().startswith("off_table: ") and "(6 candidates): " in advice[0]
+    assert "editing.sampling" in advice[0]
+    cfg.write_text("editing:\n  sampling:\n    regions: {kettle: {x: [0.3, 0.6], y: [-0.3, 0.3]}}\n")
+    assert main(["plan", str(src), "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "editing.sampling.regions.kettle: no object named 'kettle'" in err[0]
