@@ -1,26 +1,34 @@
 """The paper's Table 1 protocol in the simulator: does 1 source demo + R2RDreamer beat 1 demo?
 
-For each task, Diffusion Policy (`cpu` preset) is trained and evaluated closed-loop on the
-task's 32 held-out configurations for these cells:
+For each task, Diffusion Policy (`--preset`, `cpu` by default) is trained and evaluated
+closed-loop on the task's 32 held-out configurations (outside every object's source region)
+for these cells:
 
-- `1`: one scripted source demo;
-- `1+aug`: that demo plus `--num` R2RDreamer demos augmented from it (classical completion);
-- `5`, `15`, `30`: that many scripted demos from the source region (the "human" baseline).
+- `1`: one scripted source demo, recorded in the source region (`sim record --seed SEED`);
+- `1+aug`: that demo plus `--num` R2RDreamer demos augmented from it with every object's
+  placement region set to the task's workspace (classical completion);
+- `1+aug-wan`: the same with the learned completion backend (`--wan-checkpoint CKPT`, a
+  checkpoint trained at the policy's resolution); only when the checkpoint is given;
+- `5`, `15`, `30`: that many scripted demos drawn anywhere in the task's workspace
+  (`sim record --placement workspace`), as a person collecting demos spreads the objects;
+  their draws never repeat an evaluation configuration.
 
-Every cell's result is written to `OUT/cells/<task>_<cell>.json` as soon as it is done, and a
-cell with a result is skipped, so the table fills over several runs (`--tasks`, `--cells`).
-The table is printed in the paper's layout with 95% Wilson intervals (32 trials) and the
-`1+aug` minus `1` difference with its Newcombe interval, then per cell the trials in which the
-policy moved or lifted any object, overall and per object (a sign of interaction where full
-success is 0/32), and reached each of the task's sub-goals (`Task.stages`, e.g. "onion in the
-pot"), with the `1+aug` cell's difference against every source-demo cell. Two plots against
-the number of source demos: `OUT/<task>_success.png` (success) and `OUT/<task>_lifted.png`
-(trials that lifted any object). `--reevaluate` runs `policy eval` again on the selected cells
-that are done (their training is kept), for reports written before `policy eval` recorded what
-it records now; evaluation is seeded, so it stops if any trial's previous outcome changes.
+Training budget, one rule for every cell: `max(--steps, ceil(--min-epochs x frames / batch))`
+steps, so no dataset is starved; each cell reports its epochs and final loss. The headline is
+full task success (95% Wilson intervals) and the `1+aug` minus `1` difference with its
+Newcombe interval; the task's sub-goals are a secondary table. The ladder that must hold
+before a figure is called a result: L1, the `1` cell's policy rolled out 10 times from its own
+source configuration succeeds at least 8 times; L2, the `30` cell succeeds on at least half of
+the held-out configurations. For the `1+aug` cells, the coverage: the share of held-out
+configurations whose every object pose lies inside the range the augmented placements span.
+
+Each finished cell writes a summary to `--cells` (default `docs/results/cells/`, committed);
+a cell with a summary is skipped, and the table and plots are rebuilt from the summaries alone.
+Datasets and checkpoints stay under `--out`.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
-        [--num 100] [--steps 3000] [--size 96x96] [--seed 0] [--trials 32] [--reevaluate]
+        [--num 200] [--steps 3000] [--min-epochs 5] [--size 96x96] [--seed 0] [--trials 32]
+        [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import argparse
 import dataclasses
 import json
 import math
+import shlex
 import shutil
 import subprocess
 import sys
@@ -36,14 +45,29 @@ import time
 from pathlib import Path
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
-CELLS = ("1", "1+aug", "5", "15", "30")
+CELLS = ("1", "1+aug", "1+aug-wan", "5", "15", "30")
+LABELS = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer (classical)",
+          "1+aug-wan": "1 source + R2RDreamer (wan)"}
+L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
 
 
-def cli(*args: str) -> str:
+def cli(log: list[str], *args: str) -> str:
+    """Run ``r2rdreamer ARGS`` (recorded in ``log``); stop the protocol on failure."""
+    log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
     done = subprocess.run([EXE, *args], capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
     return done.stdout
+
+
+def made(log: list[str], path: Path, *args: str) -> Path:
+    """``path``, made by ``r2rdreamer ARGS`` unless it exists; the command is recorded either
+    way, so every cell lists all it was made from."""
+    if path.exists():
+        log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
+    else:
+        cli(log, *args)
+    return path
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -88,183 +112,207 @@ def subset(src: Path, dst: Path, count: int, extra: list[Path] = ()) -> Path:
     return dst
 
 
-def run_cell(task: str, cell: str, root: Path, args) -> dict:
-    sources = root / "data" / f"{task}_sources"
-    if not sources.exists():
-        cli("sim", "record", "--task", task, "--episodes", "30", "--seed", str(args.seed), "--out", str(sources),
-            "--size", args.size, "--cameras", "front", "--quiet")
+def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
+    """A run config whose every object's placement region is the task's workspace, for the
+    source dataset's first episode (its recorded object poses turn the yaw ranges relative)."""
+    import numpy as np
+    import yaml
+
+    from r2rdreamer.configs import to_mapping
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.workspace import workspace_regions
+
+    block = open_dataset(source).episode(0).provenance.extra["sim"]
+    poses = {k: np.asarray(v) for k, v in block["initial_object_poses"].items()}
+    regions = to_mapping(workspace_regions(make_task(task_name), poses))
+    path.write_text(yaml.safe_dump({"editing": {"sampling": {"regions": regions}}}))
+    return path
+
+
+def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[Path, dict]:
+    """The training dataset of a cell (made when missing) and what to record about it."""
+    from r2rdreamer.sim.coverage import coverage, dataset_placements
+    from r2rdreamer.sim.tasks import make_task
+
+    data, extra = root / "data", {}
+    source = data / f"{task}_source"
+    made(log, source, "sim", "record", "--task", task, "--episodes", "1", "--seed", str(args.seed), "--out",
+         str(source), "--size", args.size, "--cameras", "front", "--quiet")
+    if cell == "1":
+        return subset(source, data / f"{task}_1", 1), extra
+    if cell.startswith("1+aug"):
+        completion = ["--completion", "wan", "--completion-checkpoint", str(args.wan_checkpoint)] \
+            if cell == "1+aug-wan" else ["--completion", "classical"]
+        aug = data / f"{task}_{cell}{args.num}"
+        config = workspace_run_config(source, task, data / f"{task}_workspace.yaml")
+        made(log, aug / "dataset", "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed",
+             str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
+        placements = dataset_placements(aug / "dataset")
+        extra = {"num": args.num, "augmented": len(placements),
+                 "coverage": round(coverage(make_task(task).evaluation_set(), placements), 4),
+                 "placement_map": str(next((aug / "previews").glob("placements_*.png"), ""))}
+        return subset(source, data / f"{task}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
+    workspace = data / f"{task}_workspace30"
+    made(log, workspace, "sim", "record", "--task", task, "--episodes", "30", "--seed", str(args.seed), "--placement",
+         "workspace", "--out", str(workspace), "--size", args.size, "--cameras", "front", "--quiet")
+    return subset(workspace, data / f"{task}_{cell}", int(cell)), extra
+
+
+def frames_of(dataset: Path) -> int:
+    from r2rdreamer.io import open_dataset
+
+    reader = open_dataset(dataset)
+    return sum(reader.episode(i).num_frames for i in range(len(reader)))
+
+
+def run_cell(task: str, cell: str, root: Path, args):
+    from r2rdreamer.policy.cells import CellSummary
+
+    log: list[str] = []
     t0 = time.perf_counter()
-    if cell == "1+aug":
-        aug = root / "data" / f"{task}_aug{args.num}"
-        if not (aug / "dataset").exists():
-            cli("augment", str(sources), "--episodes", "0", "--out", str(aug), "--num", str(args.num), "--seed",
-                str(args.seed), "--workers", "2", "--previews", "0", "--quiet")
-        data = subset(sources, root / "data" / f"{task}_1+aug{args.num}", 1, [aug / "dataset"])
-    else:
-        data = subset(sources, root / "data" / f"{task}_{cell}", int(cell))
-    run = run_dir(root, task, cell)
+    data, extra = cell_data(task, cell, root, args, log)
+    frames = frames_of(data)
+    steps = max(args.steps, math.ceil(args.min_epochs * frames / args.batch))
+    print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
+    run = root / "runs" / f"{task}_{cell}"
     if not run.exists():
         shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
-        cli("policy", "train", str(data), "--out", str(run), "--steps", str(args.steps), "--seed", str(args.seed))
+        cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
+            "--preset", args.preset)
     train_s = time.perf_counter() - t0
-    report = evaluate(run, task, args)
-    rotation = json.loads((run / "run.json").read_text())["policy_action_spec"].get("rotation")
-    return {"task": task, "cell": cell, "successes": report["successes"], "trials": report["trials"],
-            "steps": args.steps, "rotation": rotation, "num": args.num if cell == "1+aug" else None, "size": args.size,
-            "seconds": round(time.perf_counter() - t0), "train_seconds": round(train_s),
-            "finished": time.strftime("%Y-%m-%d %H:%M")}
+    cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0")
+    if cell == "1":  # the ladder's first rung: memorise the one demo
+        cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1")
+        at = json.loads((run / "eval_source" / "eval.json").read_text())
+        extra["at_source"] = {"successes": at["successes"], "trials": at["trials"]}
+    report = json.loads((run / "eval" / "eval.json").read_text())
+    meta = json.loads((run / "run.json").read_text())
+    return CellSummary.from_eval(task, cell, report, meta, seconds=round(time.perf_counter() - t0, 1),
+                                 train_seconds=round(train_s, 1), commands=tuple(log),
+                                 seeds={"source": args.seed, "augment": args.seed, "policy": args.seed, "eval": 0},
+                                 finished=time.strftime("%Y-%m-%d %H:%M"),
+                                 extra={**extra, "preset": args.preset, "size": args.size, "frames": frames})
 
 
-def run_dir(root: Path, task: str, cell: str) -> Path:
-    """The ``policy train`` folder of a cell (its ``eval/eval.json`` is the cell's evaluation)."""
-    return root / "runs" / f"{task}_{cell}"
-
-
-def evaluate(run: Path, task: str, args) -> dict:
-    cli("policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials))
-    return json.loads((run / "eval" / "eval.json").read_text())
-
-
-def reevaluate(path: Path, root: Path, args) -> None:
-    """Evaluate a finished cell's run again. Every trial's recorded outcome must come out the
-    same (seeded evaluation): each field of the previous ``eval.json``'s trials is compared."""
-    cell = json.loads(path.read_text())
-    run = run_dir(root, cell["task"], cell["cell"])
-    before = json.loads((run / "eval" / "eval.json").read_text())["per_trial"]
-    report = evaluate(run, cell["task"], args)
-    changed = [t["index"] for t, old in zip(report["per_trial"], before) if any(t.get(k) != v for k, v in old.items())]
-    if changed or len(before) != len(report["per_trial"]):
-        raise SystemExit(f"{run}: re-evaluation changed the outcome of trials {changed} "
-                         f"({len(before)} trials before, {len(report['per_trial'])} now)")
-    path.write_text(json.dumps({**cell, "reevaluated": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
-    print(f"{cell['task']} {cell['cell']}: re-evaluated, {len(before)} trials as before, "
-          f"{report['successes']}/{report['trials']}", flush=True)
-
-
-def table(results: dict[tuple[str, str], dict], tasks: list[str]) -> str:
+def table(cells: dict, tasks: list[str]) -> str:
+    """Full task success per cell and task, and the ``1+aug`` minus ``1`` differences."""
     lines = ["| data | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 1) + "|"]
     for cell in CELLS:
+        if not any((t, cell) in cells for t in tasks):
+            continue
         row = []
         for task in tasks:
-            r = results.get((task, cell))
-            if r is None:
+            s = cells.get((task, cell))
+            if s is None:
                 row.append("not run")
                 continue
-            lo, hi = wilson(r["successes"], r["trials"])
-            row.append(f"{100 * r['successes'] / r['trials']:.1f}% ({r['successes']}/{r['trials']}; "
-                       f"{100 * lo:.0f}-{100 * hi:.0f}%)")
-        label = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer"}.get(cell, f"{cell} source demos")
-        lines.append(f"| {label} | " + " | ".join(row) + " |")
+            lo, hi = wilson(s.successes, s.trials)
+            row.append(f"{100 * s.successes / s.trials:.1f}% ({s.successes}/{s.trials}; {100 * lo:.0f}-{100 * hi:.0f}%)")
+        lines.append(f"| {LABELS.get(cell, f'{cell} workspace demos')} | " + " | ".join(row) + " |")
     diffs = []
     for task in tasks:
-        a, b = results.get((task, "1+aug")), results.get((task, "1"))
+        a, b = cells.get((task, "1+aug")), cells.get((task, "1"))
         if a and b:
-            d, lo, hi = newcombe(a["successes"], a["trials"], b["successes"], b["trials"])
+            d, lo, hi = newcombe(a.successes, a.trials, b.successes, b.trials)
             diffs.append(f"{task}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
     return "\n".join(lines) + ("\n\n1 source + R2RDreamer minus 1 source: " + "; ".join(diffs) if diffs else "")
 
 
-def main() -> None:
-    from r2rdreamer.sim.tasks import TASKS
-
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--tasks", default=",".join(TASKS))
-    ap.add_argument("--cells", default=",".join(CELLS))
-    ap.add_argument("--num", type=int, default=100, help="augmented demos in the 1+aug cell")
-    ap.add_argument("--steps", type=int, default=3000, help="policy training steps per cell")
-    ap.add_argument("--size", default="96x96")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
-    ap.add_argument("--reevaluate", action="store_true", help="run policy eval again on the selected finished cells")
-    args = ap.parse_args()
-    tasks, cells = args.tasks.split(","), args.cells.split(",")
-    for c in cells:
-        if c not in CELLS:
-            raise SystemExit(f"unknown cell {c!r} ({', '.join(CELLS)})")
-    (args.out / "cells").mkdir(parents=True, exist_ok=True)
+def ladder(cells: dict, tasks: list[str]) -> str:
+    """L1 (memorisation) and L2 (generalisation is possible) per task, with their targets."""
+    l1, l2 = [], []
     for task in tasks:
-        for cell in cells:
-            path = args.out / "cells" / f"{task}_{cell}.json"
-            if path.exists():
-                if args.reevaluate:
-                    reevaluate(path, args.out, args)
+        one, thirty = cells.get((task, "1")), cells.get((task, "30"))
+        at = one.extra.get("at_source") if one else None
+        l1.append(f"{task} {at['successes']}/{at['trials']}" if at else f"{task} not run")
+        l2.append(f"{task} {thirty.successes}/{thirty.trials}" if thirty else f"{task} not run")
+    return (f"L1 memorisation, the 1-demo policy from its own configuration (target >= {L1_TARGET}/{L1_TRIALS} "
+            f"on every task): " + ", ".join(l1) + f"\nL2 generalisation, 30 workspace demos on the held-out set "
+            f"(target >= {L2_TARGET:.0%} on three of four tasks): " + ", ".join(l2))
+
+
+def details(cells: dict, tasks: list[str]) -> str:
+    """Per cell: epochs, final loss, wall time, device, coverage; the sub-goals reached."""
+    lines = []
+    for task in tasks:
+        for cell in CELLS:
+            s = cells.get((task, cell))
+            if s is None:
                 continue
-            result = run_cell(task, cell, args.out, args)
-            path.write_text(json.dumps(result, indent=1))
-            print(f"{task} {cell}: {result['successes']}/{result['trials']} in {result['seconds']} s", flush=True)
-    results = {}
-    for path in sorted((args.out / "cells").glob("*.json")):
-        r = json.loads(path.read_text())
-        results[r["task"], r["cell"]] = r
-    print(f"\nDiffusion Policy (cpu preset, {args.steps} steps, {args.size}), success on 32 held-out "
-          f"configurations:\n")
-    print(table(results, list(TASKS)))
-    for task in tasks:
-        print(interaction(args.out, task))
-        plot(results, task, args.out / f"{task}_success.png")
-        lifted_plot(args.out, task, args.out / f"{task}_lifted.png")
-
-
-def eval_reports(root: Path, task: str) -> dict[str, dict]:
-    """Cell -> the ``eval.json`` of its run, for the cells that have one."""
-    paths = {cell: run_dir(root, task, cell) / "eval" / "eval.json" for cell in CELLS}
-    return {cell: json.loads(p.read_text()) for cell, p in paths.items() if p.is_file()}
-
-
-def interaction(root: Path, task: str) -> str:
-    """Per cell, the held-out trials in which the policy moved / lifted any object and reached each
-    of the task's stages (from each run's ``eval.json``; reports without ``stages`` show none),
-    and the ``1+aug`` minus each source-demo cell's difference of each with its Newcombe interval."""
-    reports = eval_reports(root, task)
-    counts: dict[str, dict[str, tuple[int, int]]] = {}
-    lines = [f"\n{task}: trials that moved / lifted any object (more than 3 cm), and per object; trials that "
-             f"reached each stage"]
-    for cell, report in reports.items():
-        trials, n = report["per_trial"], len(report["per_trial"])
-        counts[cell] = {"moved": (sum(bool(t["moved"]) for t in trials), n),
-                        "lifted": (sum(bool(t["lifted"]) for t in trials), n),
-                        **{f"stage '{s}'": (k, n) for s, k in report.get("stages", {}).items()}}
-        per_object = ", ".join(f"{name} {report['moved'][name]}/{report['lifted'][name]}" for name in report["moved"])
-        stages = ", ".join(f"{s} {k}/{n}" for s, k in report.get("stages", {}).items()) or "not recorded"
-        lines.append(f"  {cell}: moved {counts[cell]['moved'][0]}/{n}, lifted {counts[cell]['lifted'][0]}/{n}; "
-                     f"moved/lifted per object: {per_object}; stages: {stages}")
-    for base in (c for c in CELLS if c != "1+aug" and c in counts and "1+aug" in counts):
-        for what, (k1, n1) in counts["1+aug"].items():
-            if what in counts[base]:
-                d, lo, hi = newcombe(k1, n1, *counts[base][what])
-                lines.append(f"  1+aug minus {base}, {what}: {100 * d:+.1f} points "
-                             f"(95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
+            stages: dict[str, int] = {}
+            for t in s.outcomes:
+                for name in t.get("stages") or ():
+                    stages[name] = stages.get(name, 0) + 1
+            cover = f", coverage {s.extra['coverage']:.2f}" if "coverage" in s.extra else ""
+            lines.append(f"  {task} {cell}: {s.steps} steps = {s.epochs:.1f} epochs, final loss {s.final_loss:.4f}, "
+                         f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
+                         + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
     return "\n".join(lines)
 
 
-def plot(results: dict[tuple[str, str], dict], task: str, path: Path) -> None:
-    """Success against the number of source demos (see :func:`cells_plot`)."""
-    counts = {cell: (r["successes"], r["trials"]) for (t, cell), r in results.items() if t == task}
-    cells_plot(counts, path, f"{task}: Diffusion Policy success on the held-out configurations")
-
-
-def lifted_plot(root: Path, task: str, path: Path) -> None:
-    """Share of held-out trials that lifted any object against the number of source demos."""
-    counts = {cell: (sum(bool(t["lifted"]) for t in r["per_trial"]), r["trials"])
-              for cell, r in eval_reports(root, task).items()}
-    cells_plot(counts, path, f"{task}: held-out trials that lifted any object")
-
-
-def cells_plot(counts: dict[str, tuple[int, int]], path: Path, title: str) -> None:
-    """Cell -> (k, n) plotted against the number of source demos: scripted demos as a line,
-    1 + R2RDreamer as a point at one source demo, 95% Wilson bars."""
+def plot(cells: dict, task: str, path: Path) -> None:
+    """Success against the number of source demos: workspace demos as a line, 1 + R2RDreamer as
+    points at one source demo, 95% Wilson bars."""
     from r2rdreamer.plots import success_plot
 
-    def point(cell: str) -> tuple[float, float, float, float]:
-        k, n = counts[cell]
-        return (1.0 if cell == "1+aug" else float(cell), k / n, *wilson(k, n))
+    def point(s) -> tuple[float, float, float, float]:
+        return (1.0 if s.cell.startswith("1") else float(s.cell), s.successes / s.trials, *wilson(s.successes, s.trials))
 
-    series = {"scripted source demos": [point(c) for c in CELLS if c != "1+aug" and c in counts]}
-    if "1+aug" in counts:
-        series["1 source + R2RDreamer"] = [point("1+aug")]
-    success_plot(series, path, title)
+    series = {"scripted demos (1 source; 5-30 over the workspace)":
+              [point(cells[task, c]) for c in ("1", "5", "15", "30") if (task, c) in cells]}
+    for cell in ("1+aug", "1+aug-wan"):
+        if (task, cell) in cells:
+            series[LABELS[cell]] = [point(cells[task, cell])]
+    success_plot(series, path, f"{task}: Diffusion Policy full success on the held-out configurations")
     print(f"plot: {path}")
+
+
+def main() -> None:
+    from r2rdreamer.policy.cells import read_cells
+    from r2rdreamer.sim.tasks import TASKS
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="datasets and policy runs (not committed)")
+    ap.add_argument("--cells-dir", type=Path, default=Path("docs/results/cells"), help="committed cell summaries")
+    ap.add_argument("--tasks", default=",".join(TASKS))
+    ap.add_argument("--cells", default="1,1+aug,5,15,30")
+    ap.add_argument("--num", type=int, default=200, help="augmented demos in the 1+aug cells")
+    ap.add_argument("--steps", type=int, default=3000, help="fewest training steps of a cell")
+    ap.add_argument("--min-epochs", type=float, default=5.0, help="fewest epochs of a cell's dataset")
+    ap.add_argument("--batch", type=int, default=8, help="the preset's batch (for the epoch count)")
+    ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--size", default="96x96")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
+    ap.add_argument("--wan-checkpoint", type=Path, default=None, help="the learned completion for 1+aug-wan")
+    ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
+    args = ap.parse_args()
+    tasks, wanted = args.tasks.split(","), args.cells.split(",")
+    for c in wanted:
+        if c not in CELLS:
+            raise SystemExit(f"unknown cell {c!r} ({', '.join(CELLS)})")
+        if c == "1+aug-wan" and args.wan_checkpoint is None:
+            raise SystemExit("the 1+aug-wan cell needs --wan-checkpoint")
+    done = read_cells(args.cells_dir)
+    for task in [] if args.table_only else tasks:
+        for cell in wanted:
+            if (task, cell) in done:
+                continue
+            summary = run_cell(task, cell, args.out, args)
+            summary.write(args.cells_dir / f"{task}_{cell}.json")
+            done[task, cell] = summary
+            print(f"{task} {cell}: {summary.successes}/{summary.trials} in {summary.seconds:.0f} s "
+                  f"-> {args.cells_dir / f'{task}_{cell}.json'}", flush=True)
+    all_tasks = list(TASKS)
+    print(f"\nDiffusion Policy, full success on the held-out configurations (from {args.cells_dir}):\n")
+    print(table(done, all_tasks))
+    print("\n" + ladder(done, all_tasks))
+    print("\nPer cell:\n" + details(done, all_tasks))
+    for task in all_tasks:
+        if any(t == task for t, _ in done):
+            plot(done, task, args.out / f"{task}_success.png")
+
 
 if __name__ == "__main__":
     main()

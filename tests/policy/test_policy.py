@@ -18,6 +18,10 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert config["output_features"]["action"]["shape"] == [10]
     assert len((run / "log.jsonl").read_text().splitlines()) == 3 and (run / "loss.png").is_file()
     assert (run / "policy" / "model.safetensors").is_file()
+    # what a protocol reports per cell: epochs over the dataset's frames, the final loss
+    assert meta["episodes"] >= 1 and meta["frames"] >= meta["episodes"]
+    assert meta["epochs"] == round(3 * 8 / meta["frames"], 2) and meta["final_loss"] > 0
+    assert set(meta["source_configuration"]) == {"white_box_a", "white_box_b", "black_box"}
     capsys.readouterr()
     assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "1"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["trials"] == 2
@@ -37,6 +41,11 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
                  str(tmp_path / "again")]) == 0
     again = json.loads((tmp_path / "again" / "eval.json").read_text())
     assert again["per_trial"] == report["per_trial"]
+    assert report["configurations"] == "held-out"
+    # the memorisation check: seeded rollouts from the training demo's own configuration
+    assert main(["policy", "eval", str(run), "--at-source", "--trials", "2", "--max-steps", "12", "--videos", "0"]) == 0
+    source = json.loads((run / "eval_source" / "eval.json").read_text())
+    assert source["configurations"] == "source" and source["trials"] == 2
 
 
 def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):

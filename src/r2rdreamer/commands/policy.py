@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--trials", type=int, default=None, help="the first N held-out configurations (default: all 32)")
     e.add_argument("--max-steps", type=int, default=None, help="control steps per trial (default: 1.5 x the "
                                                                  "longest training episode)")
+    e.add_argument("--at-source", action="store_true", help="roll out from the first training episode's own "
+                   "configuration instead (10 seeded trials unless --trials): the memorisation check")
     e.add_argument("--videos", type=int, default=2)
     e.add_argument("--seed", type=int, default=0, help="trial i draws the policy's noise from seed + i")
     e.add_argument("--out", type=Path, default=None, help="folder for eval.json and rollout videos (default RUN/eval)")
@@ -61,7 +63,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     if args.trials is not None and not 1 <= args.trials <= 32:
         raise InputError("must be in 1..32 (the task's held-out configurations)", "--trials")
-    report = evaluate(args.run, args.task, args.trials, args.videos, args.out or args.run / "eval", args.max_steps,
-                      args.seed)
+    out = args.out or args.run / ("eval_source" if args.at_source else "eval")
+    report = evaluate(args.run, args.task, args.trials, args.videos, out, args.max_steps, args.seed, args.at_source)
     print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
     return 0

@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of recorded frames")
     p.add_argument("--cameras", default="front", help="comma-separated: front, side")
     p.add_argument("--noise", action="store_true", help="RealSense-like depth noise and dropout")
+    p.add_argument("--placement", choices=("source", "workspace"), default="source",
+                   help="draw the objects in their source regions (default) or anywhere in the workspace")
     p.add_argument("--format", choices=FORMATS, default=None, help="default: lerobot (hdf5 for *.hdf5)")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--quiet", action="store_true")
@@ -66,7 +68,8 @@ def run_record(args: argparse.Namespace) -> int:
     quiet = args.quiet or not sys.stderr.isatty()
     with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:
         def demos():
-            for ep in record_demos(env, args.episodes, args.seed, DepthNoise() if args.noise else None, failures=failures):
+            for ep in record_demos(env, args.episodes, args.seed, DepthNoise() if args.noise else None, failures=failures,
+                                  placement=args.placement):
                 yield ep
                 bar.update(1)
 

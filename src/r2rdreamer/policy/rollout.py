@@ -26,6 +26,7 @@ from r2rdreamer.errors import InputError
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
 STAGE_EVERY = 10  # control steps between checks of the success and the task's stages
+AT_SOURCE_TRIALS = 10  # seeded rollouts at the training demo's own configuration (--at-source)
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,13 @@ def load_run(run: Path):
 
 
 def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
-             out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0) -> dict:
+             out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0, at_source: bool = False) -> dict:
     """Roll the policy out on the task's held-out configurations; returns the report (also
     written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given).
-    Trial ``i`` draws the policy's noise from ``seed + i``: the same run gives the same report."""
+    Trial ``i`` draws the policy's noise from ``seed + i``: the same run gives the same report.
+    ``at_source``: every trial starts instead from the first training episode's own
+    configuration (``trials`` of them, default 10): the memorisation check a working loop of
+    observation, action decoding and control passes with one demo."""
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
@@ -90,7 +94,14 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     h, w = meta["image_hw"]
     env = TabletopEnv(task, specs, (w, h))
     spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
-    configs = task.evaluation_set()[: trials or None]
+    if at_source:
+        source = meta.get("source_configuration")
+        if not source:
+            raise InputError("run.json records no source configuration (trained on a dataset without simulator "
+                             "provenance, or by an older version)", str(run))
+        configs = [{k: np.asarray(v, dtype=np.float64) for k, v in source.items()}] * (trials or AT_SOURCE_TRIALS)
+    else:
+        configs = task.evaluation_set()[: trials or None]
     limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
     results, device = [], policy.config.device
     try:
@@ -104,7 +115,8 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     finally:
         env.close()
     successes = sum(r.success for r in results)
-    report = {"task": name, "run": str(run), "trials": len(results), "successes": successes,
+    report = {"task": name, "run": str(run), "configurations": "source" if at_source else "held-out",
+              "trials": len(results), "successes": successes,
               "success_rate": successes / max(len(results), 1), "max_steps": limit, "seed": seed,
               "device": str(device),
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},

@@ -104,12 +104,18 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
-    task = (first.provenance.extra.get("sim") or {}).get("task")
+    sim = first.provenance.extra.get("sim") or {}
+    task = sim.get("task")
     lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
+    tail = np.mean(losses[-max(1, len(losses) // 10):]) if losses else float("nan")
     run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key, "image_hw": list(image_hw), "fps": fps,
            "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
            "policy_action_spec": actions.policy.to_dict(),
            "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),
+           "episodes": len(lengths), "frames": int(sum(lengths)),
+           "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
+           "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
+           "source_configuration": sim.get("initial_object_poses"),  # the first episode's, for eval --at-source
            "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))

@@ -94,9 +94,20 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
     return Recording(episode, ok, reason, store)
 
 
+def demo_seed(seed: int, attempt: int, placement: str = "source") -> list[int]:
+    """The seed of the placement drawn for recording attempt ``attempt`` (see ``record_demos``)."""
+    return [seed, attempt] if placement == "source" else [seed, attempt, 1]
+
+
 def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None = None,
-                 max_attempts: int | None = None, failures: list | None = None) -> Iterator[Episode]:
-    """Yield ``num`` successful demos from source-region placements seeded by ``(seed, attempt)``.
+                 max_attempts: int | None = None, failures: list | None = None,
+                 placement: str = "source") -> Iterator[Episode]:
+    """Yield ``num`` successful demos from placements seeded by ``(seed, attempt)``, drawn in
+    each object's source region (``placement="source"``) or anywhere in its workspace
+    (``"workspace"``, see ``Task.sample_poses``). Workspace demos draw from
+    ``(seed, attempt, 1)``: numpy pads a shorter seed with zeros (``[s, 0]`` seeds what ``s``
+    seeds), so no workspace demo shares its draw with an evaluation configuration (seeded by
+    ``EVALUATION_SEED + i``), whatever ``seed``.
 
     Each episode's frames are released once the consumer asks for the next one. Failed expert
     runs are skipped and reported in ``failures`` as ``(attempt, reason)``.
@@ -104,7 +115,7 @@ def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None
     done, attempt = 0, 0
     max_attempts = max_attempts or 3 * num
     while done < num and attempt < max_attempts:
-        poses = env.task.sample_poses(np.random.default_rng([seed, attempt]))
+        poses = env.task.sample_poses(np.random.default_rng(demo_seed(seed, attempt, placement)), placement)
         rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, noise)
         try:
             if rec.success:

@@ -17,6 +17,7 @@ from r2rdreamer.sim.expert import Waypoint
 
 EVALUATION_SEED = 20_260_000  # evaluation configurations are drawn from seeds EVALUATION_SEED + i
 NUM_EVALUATION = 32
+PLACEMENTS = ("source", "workspace", "evaluation")
 UPRIGHT_COS = 0.95  # an object stands upright while its z axis is within about 18 degrees of vertical
 
 
@@ -88,15 +89,22 @@ class Task(ABC):
     def object(self, name: str) -> SimObject:
         return next(o for o in self.objects if o.name == name)
 
-    def sample_poses(self, rng: np.random.Generator, evaluation: bool = False, tries: int = 1000) -> dict[str, np.ndarray]:
-        """Initial object poses with no two footprints overlapping (5 mm clearance)."""
+    def sample_poses(self, rng: np.random.Generator, placement: str = "source", tries: int = 1000) -> dict[str, np.ndarray]:
+        """Initial object poses with no two footprints overlapping (5 mm clearance).
+
+        ``placement``: ``source`` draws each object in its source region (where a source demo
+        is recorded), ``workspace`` anywhere in its workspace region (demos a person spreads
+        over the table), ``evaluation`` in its workspace region but outside its source region
+        (the held-out configurations)."""
+        if placement not in PLACEMENTS:
+            raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
         for _ in range(tries):
             poses: dict[str, np.ndarray] = {}
             for obj in self.objects:
-                region = obj.workspace if evaluation else obj.source
+                region = obj.source if placement == "source" else obj.workspace
                 for _ in range(100):
                     x, y, yaw = region.sample(rng)
-                    if not evaluation or not obj.source.contains(np.array([x, y])):
+                    if placement != "evaluation" or not obj.source.contains(np.array([x, y])):
                         break
                 poses[obj.name] = pose(x, y, obj.resting_z, yaw)
             if self._separated(poses) and self.valid(poses):
@@ -118,7 +126,7 @@ class Task(ABC):
 
     def evaluation_set(self) -> list[dict[str, np.ndarray]]:
         """The 32 held-out configurations (fixed seeds; outside every object's source region)."""
-        return [self.sample_poses(np.random.default_rng(EVALUATION_SEED + i), evaluation=True)
+        return [self.sample_poses(np.random.default_rng(EVALUATION_SEED + i), "evaluation")
                 for i in range(NUM_EVALUATION)]
 
     @abstractmethod

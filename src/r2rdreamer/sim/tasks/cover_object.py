@@ -47,9 +47,9 @@ class CoverObject(Task):
     objects: tuple[SimObject, ...] = field(default_factory=_objects)
     settle_s: float = 1.5  # the cloth drapes over the bar
 
-    def sample_poses(self, rng: np.random.Generator, evaluation: bool = False, tries: int = 1000) -> dict[str, np.ndarray]:
+    def sample_poses(self, rng: np.random.Generator, placement: str = "source", tries: int = 1000) -> dict[str, np.ndarray]:
         """Rack and box as usual; the cloth always starts on the rack."""
-        poses = super().sample_poses(rng, evaluation, tries)
+        poses = super().sample_poses(rng, placement, tries)
         poses["cloth"] = cloth_on_rack(poses["rack"])
         return poses
 

@@ -1,0 +1,101 @@
+"""One finished cell of a policy protocol (e.g. Table 1), as a small file that is committed.
+
+Training a cell takes an hour on a CPU and its checkpoint stays out of version control, so what
+a table is built from must survive a new machine: per trial outcomes, the training budget
+(steps, epochs, final loss), wall time, the device, the exact commands and seeds. A protocol
+skips a cell whose summary exists and rebuilds its table and plots from the summaries alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from r2rdreamer.configs import from_mapping, to_mapping
+from r2rdreamer.errors import InputError
+
+TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages")
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    """Attributes:
+        task, cell: the sim task and the cell's name (``1``, ``1+aug``, ``5`` ...).
+        trials, successes: held-out trials and full successes (the headline).
+        outcomes: per trial ``{index, success, reason, steps, moved, lifted, stages}``.
+        steps, epochs, final_loss: the training budget and its result (loss: mean of the last
+            tenth of the steps).
+        seconds, train_seconds: wall time of the cell, and of its data + training part.
+        device: where it trained (``cpu``, ``cuda``, and the card when known).
+        commands: the exact commands that made it; seeds: every seed they used by name.
+        finished: when (``YYYY-MM-DD HH:MM``).
+        extra: anything else the protocol records (coverage, augmented count, ladder checks).
+    """
+
+    task: str
+    cell: str
+    trials: int
+    successes: int
+    outcomes: tuple[dict[str, Any], ...]
+    steps: int
+    epochs: float
+    final_loss: float
+    seconds: float
+    train_seconds: float
+    device: str
+    commands: tuple[str, ...]
+    seeds: dict[str, int]
+    finished: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.trials != len(self.outcomes):
+            raise ValueError(f"trials is {self.trials} but there are {len(self.outcomes)} outcomes")
+        if self.successes != sum(bool(t.get("success")) for t in self.outcomes):
+            raise ValueError(f"successes is {self.successes} but {sum(bool(t.get('success')) for t in self.outcomes)} "
+                             f"outcomes succeed")
+
+    @classmethod
+    def from_eval(cls, task: str, cell: str, report: dict[str, Any], run: dict[str, Any], **kwargs: Any) -> "CellSummary":
+        """A summary from a ``policy eval`` report and the ``policy train`` run's ``run.json``."""
+        outcomes = tuple({k: t.get(k) for k in TRIAL_KEYS} for t in report["per_trial"])
+        return cls(task, cell, len(outcomes), sum(bool(t["success"]) for t in outcomes), outcomes,
+                   int(run["steps"]), float(run.get("epochs", 0.0)), float(run.get("final_loss", float("nan"))),
+                   device=str(report.get("device", "cpu")), **kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_mapping(self)
+
+    @classmethod
+    def read(cls, path: Path) -> "CellSummary":
+        """The summary in ``path`` (exit-2 ``InputError`` naming the file and field when bad)."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise InputError(f"cannot read a cell summary: {err}", str(path)) from None
+        try:
+            return from_mapping(cls, data, "")
+        except InputError as err:
+            raise err.located(path) from None
+
+    def write(self, path: Path) -> Path:
+        """Write to ``path`` whole (a temporary sibling renamed into place)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        os.replace(tmp, path)
+        return path
+
+
+def read_cells(folder: Path) -> dict[tuple[str, str], CellSummary]:
+    """``(task, cell) -> summary`` of every ``*.json`` in ``folder`` (none when it is missing)."""
+    out = {}
+    for path in sorted(Path(folder).glob("*.json")) if Path(folder).is_dir() else []:
+        s = CellSummary.read(path)
+        out[s.task, s.cell] = s
+    return out

@@ -1,0 +1,78 @@
+"""How much of a task's evaluation set the augmented placements cover.
+
+A placement is ``{object name: T_world_obj (4, 4)}`` (an episode's initial object poses, as the
+simulator provenance of a recorded or augmented demo holds them). Per object, the augmented
+placements span a box in ``(x, y, yaw)``; an evaluation configuration is covered when every
+object's pose lies inside its box. Yaw is compared on the circle: angles are taken relative to
+the placements' circular mean, in ``(-pi, pi]``. World frame, metres, radians.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+Placement = Mapping[str, np.ndarray]
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def pose_xy_yaw(T: np.ndarray) -> np.ndarray:
+    """``(3,)`` an object pose's ``(x, y, yaw)``."""
+    T = np.asarray(T, dtype=np.float64)
+    return np.array([T[0, 3], T[1, 3], np.arctan2(T[1, 0], T[0, 0])])
+
+
+def covered_ranges(placements: Iterable[Placement]) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+    """Object name -> ``(low (3,), high (3,), yaw_centre)`` of its ``(x, y, yaw)`` over the
+    placements; ``low`` / ``high`` yaw are relative to ``yaw_centre``."""
+    poses: dict[str, list[np.ndarray]] = {}
+    for p in placements:
+        for name, T in p.items():
+            poses.setdefault(name, []).append(pose_xy_yaw(T))
+    out = {}
+    for name, v in poses.items():
+        v = np.asarray(v)
+        centre = float(np.arctan2(np.sin(v[:, 2]).mean(), np.cos(v[:, 2]).mean()))
+        rel = np.column_stack([v[:, :2], _wrap(v[:, 2] - centre)])
+        out[name] = (rel.min(axis=0), rel.max(axis=0), centre)
+    return out
+
+
+def coverage(evaluation: Iterable[Placement], placements: Iterable[Placement], yaw_tol: float = 1e-6) -> float:
+    """Share of the ``evaluation`` configurations whose every object pose lies inside the
+    ``(x, y, yaw)`` box the ``placements`` span for it (an object no placement has is not
+    covered)."""
+    ranges = covered_ranges(placements)
+    configs = list(evaluation)
+    inside = 0
+    for config in configs:
+        ok = True
+        for name, T in config.items():
+            if name not in ranges:
+                ok = False
+                break
+            lo, hi, centre = ranges[name]
+            p = pose_xy_yaw(T)
+            p[2] = _wrap(p[2] - centre)
+            ok &= bool((p[:2] >= lo[:2]).all() and (p[:2] <= hi[:2]).all() and lo[2] - yaw_tol <= p[2] <= hi[2] + yaw_tol)
+        inside += ok
+    return inside / len(configs) if configs else 0.0
+
+
+def dataset_placements(path: Path) -> list[dict[str, np.ndarray]]:
+    """The initial object poses of every episode of a dataset with simulator provenance."""
+    from r2rdreamer.io import open_dataset
+
+    reader = open_dataset(Path(path))
+    out = []
+    for i in range(len(reader)):
+        block = reader.episode(i).provenance.extra.get("sim", {})
+        poses = block.get("initial_object_poses")
+        if poses:
+            out.append({k: np.asarray(v, dtype=np.float64) for k, v in poses.items()})
+    return out

@@ -1,0 +1,48 @@
+"""Committed cell summaries: a round trip, and damaged ones refused naming the file and field."""
+
+import json
+
+import pytest
+
+from r2rdreamer.errors import InputError
+from r2rdreamer.policy.cells import CellSummary, read_cells
+
+
+def _summary(**kw) -> CellSummary:
+    report = {"device": "cpu", "per_trial": [
+        {"index": 0, "success": True, "reason": "solved", "steps": 120, "moved": ["pot"], "lifted": ["pot"],
+         "stages": ["onion in the pot", "pot on the stove"], "ee_end": [0.4, 0.0, 0.2]},
+        {"index": 1, "success": False, "reason": "pot is not on the stove", "steps": 300, "moved": [], "lifted": [],
+         "stages": [], "ee_end": [0.5, 0.1, 0.3]}]}
+    run = {"steps": 6000, "epochs": 12.5, "final_loss": 0.041}
+    args = dict(seconds=3600.0, train_seconds=3300.0,
+                commands=("r2rdreamer sim record --task pot_food --episodes 1 --seed 0", "r2rdreamer policy train x"),
+                seeds={"source": 0, "policy": 0, "eval": 0}, finished="2026-12-17 04:00", extra={"coverage": 0.94})
+    args.update(kw)
+    return CellSummary.from_eval("pot_food", "1+aug", report, run, **args)
+
+
+def test_a_cell_summary_round_trips_through_its_file(tmp_path):
+    s = _summary()
+    assert (s.trials, s.successes, s.epochs, s.device) == (2, 1, 12.5, "cpu")
+    assert "ee_end" not in s.outcomes[0]  # only what a table needs
+    path = s.write(tmp_path / "cells" / "pot_food_1+aug.json")
+    assert CellSummary.read(path) == s
+    assert not list(path.parent.glob(".*"))  # no temporary left
+    assert read_cells(tmp_path / "cells") == {("pot_food", "1+aug"): s}
+    assert read_cells(tmp_path / "missing") == {}
+
+
+def test_a_damaged_cell_summary_names_its_file_and_field(tmp_path):
+    path = _summary().write(tmp_path / "c.json")
+    data = json.loads(path.read_text())
+    for change, message in [({"successes": 2}, "successes is 2 but 1 outcomes succeed"),
+                            ({"steps": "many"}, "steps: must be a number"),
+                            ({"colour": 1}, "unknown key 'colour'")]:
+        path.write_text(json.dumps({**data, **change}))
+        with pytest.raises(InputError, match=message) as err:
+            CellSummary.read(path)
+        assert str(err.value).startswith(str(path))
+    path.write_text("{")
+    with pytest.raises(InputError, match="cannot read a cell summary"):
+        CellSummary.read(path)

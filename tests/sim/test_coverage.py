@@ -1,0 +1,45 @@
+"""Workspace demos (disjoint from the evaluation set) and the coverage of the evaluation set."""
+
+import numpy as np
+
+from r2rdreamer.sim.coverage import coverage, covered_ranges
+from r2rdreamer.sim.record import demo_seed
+from r2rdreamer.sim.tasks import TASKS, make_task
+from r2rdreamer.sim.tasks.base import EVALUATION_SEED, NUM_EVALUATION, pose
+
+
+def test_workspace_demos_spread_over_the_workspace_and_never_repeat_an_evaluation_configuration():
+    for name in TASKS:
+        task = make_task(name)
+        evaluation = task.evaluation_set()
+        # the seeds a careless protocol would use: the evaluation's own, with attempt 0
+        demos = [task.sample_poses(np.random.default_rng(demo_seed(EVALUATION_SEED + i, 0, "workspace")), "workspace")
+                 for i in range(NUM_EVALUATION)]
+        for d, e in zip(demos, evaluation):
+            assert any(not np.allclose(d[k], e[k]) for k in e), name
+        # a source-placement demo seeded [s, 0] would repeat evaluation configuration s's draw
+        assert np.random.default_rng(demo_seed(EVALUATION_SEED, 0)).random() == \
+            np.random.default_rng(EVALUATION_SEED).random()
+        # spread over the workspace, inside it
+        for obj in task.objects:
+            xy = np.array([d[obj.name][:2, 3] for d in demos])
+            assert (np.ptp(xy, axis=0) > 0.4 * np.array([np.ptp(obj.workspace.x), np.ptp(obj.workspace.y)])).all()
+            for p in xy:
+                assert obj.workspace.contains(p), (name, obj.name, p)
+
+
+def test_coverage_counts_configurations_inside_every_objects_box():
+    placements = [{"a": pose(x, y, 0.0, yaw), "b": pose(0.5, 0.0, 0.0, 0.0)}
+                  for x, y, yaw in [(0.3, -0.2, -0.5), (0.6, 0.2, 0.5), (0.45, 0.0, 0.0)]]
+    lo, hi, centre = covered_ranges(placements)["a"]
+    np.testing.assert_allclose(lo, [0.3, -0.2, -0.5]) and np.testing.assert_allclose(hi, [0.6, 0.2, 0.5])
+    inside = {"a": pose(0.4, 0.1, 0.0, 0.2), "b": pose(0.5, 0.0, 0.0, 0.0)}
+    outside_x = {"a": pose(0.7, 0.1, 0.0, 0.2), "b": pose(0.5, 0.0, 0.0, 0.0)}
+    outside_yaw = {"a": pose(0.4, 0.1, 0.0, 0.8), "b": pose(0.5, 0.0, 0.0, 0.0)}
+    outside_b = {"a": pose(0.4, 0.1, 0.0, 0.2), "b": pose(0.51, 0.0, 0.0, 0.0)}
+    assert coverage([inside, outside_x, outside_yaw, outside_b], placements) == 0.25
+    assert coverage([{"c": pose(0, 0, 0, 0)}], placements) == 0.0  # an object no placement has
+    # yaw on the circle: placements around +-pi cover pi - 0.1 and -pi + 0.1, not 0
+    wrap = [{"a": pose(0.4, 0.0, 0.0, yaw)} for yaw in (np.pi - 0.2, -np.pi + 0.2)]
+    near_pi = [{"a": pose(0.4, 0.0, 0.0, y)} for y in (np.pi - 0.1, -np.pi + 0.1, 0.0)]
+    assert coverage(near_pi, wrap) == 2 / 3
