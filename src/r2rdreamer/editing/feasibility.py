@@ -40,6 +40,21 @@ def overlapping_pairs(points: Mapping[int, np.ndarray], cell: float, clearance: 
     return out
 
 
+def resting_pairs(points: Mapping[int, np.ndarray], cell: float, share: float = 0.1) -> set[tuple[int, int]]:
+    """Object pairs ``(a, b)``, ``a < b``, where one rests on the other: their footprints share at
+    least ``share`` of the smaller one's ``cell``-sized xy cells (a cloth draped over its rack).
+    Two objects standing side by side touch at an edge at most, which this does not count."""
+    cells = {k: footprint(p, cell, 0.0) for k, p in points.items() if len(p)}
+    ids = sorted(cells)
+    out = set()
+    for n, a in enumerate(ids):
+        for b in ids[n + 1:]:
+            shared = np.intersect1d(cells[a], cells[b], assume_unique=True).size
+            if shared >= share * min(cells[a].size, cells[b].size):
+                out.add((a, b))
+    return out
+
+
 def off_table(points: np.ndarray, table: tuple[float, float, float, float], slack: float) -> bool:
     """Whether any of ``points (N, 3)`` lies outside the table box (grown by ``slack`` m) in xy."""
     x, y = points[:, 0], points[:, 1]

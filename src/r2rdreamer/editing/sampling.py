@@ -30,7 +30,7 @@ from r2rdreamer.editing.binding import bind, rigid_transform
 from r2rdreamer.editing.collision import CollisionTest
 from r2rdreamer.editing.config import EditConfig, PlacementRegion, TransformRange
 from r2rdreamer.editing.diagnose import REASONS, Rejection, SegmentLabels
-from r2rdreamer.editing.feasibility import fraction_in_view, off_table, overlapping_pairs
+from r2rdreamer.editing.feasibility import fraction_in_view, off_table, overlapping_pairs, resting_pairs
 from r2rdreamer.editing.kinematics import MAX_STRETCH, TrajectoryIK, half_turn
 from r2rdreamer.editing.plan import EditPlan
 from r2rdreamer.editing.segments import PLACE, held_per_frame
@@ -99,8 +99,10 @@ class Planner:
         self.labels = SegmentLabels(self.segs, source.name)
         identity = {k: np.eye(4) for k in self.ids}
         self._source_state = {f: self._static_state(f, identity, source.camera) for f in self.configs}
-        # objects resting on one another at the start (a cloth draped over its rack) move as one
-        self.binding = bind(self.segs, list(self.ids), together=sorted(self._source_state[0][0]))
+        # objects resting on one another at the start (a cloth draped over its rack) move as one;
+        # objects that merely stand close (a pot beside its stove) do not
+        resting = resting_pairs(source.points[0], config.sampling.footprint_cell)
+        self.binding = bind(self.segs, list(self.ids), together=sorted(resting & self._source_state[0][0]))
         self.groups = [self._group(root, members) for root, members in self.binding.groups.items()]
         self.carries = carries(self.segs)
         self.ik = TrajectoryIK(robot, source.fps, config.motion, self.labels)

@@ -1,10 +1,11 @@
 """A task's workspace as co-editing placement regions: "put the objects anywhere the evaluation
 may put them" (the Table 1 setting).
 
-Each object's region is its evaluation region (``SimObject.workspace``, world frame): its x / y
-box bounds where the object's centre lands, and its yaw range, absolute in the simulator, is
-turned into the range of turns relative to the object's pose in the source demo (a point
-cloud has no absolute heading). Metres, radians.
+Each object's region is its workspace (``SimObject.workspace``, world frame, where the
+evaluation places it), grown by a small margin: its x / y box bounds where the object's centre
+lands, and its yaw range, absolute in the simulator, is turned into the range of turns
+relative to the object's pose in the source demo (a point cloud has no absolute heading).
+Metres, radians.
 """
 
 from __future__ import annotations
@@ -17,13 +18,24 @@ from r2rdreamer.editing.config import EditConfig, PlacementRegion
 from r2rdreamer.sim.tasks.base import Task, yaw_of
 
 
-def workspace_regions(task: Task, source_poses: dict[str, np.ndarray]) -> dict[str, PlacementRegion]:
+MARGIN_M = 0.03  # the region bounds the centre of the visible points, a few cm off the body origin
+MARGIN_RAD = 0.05
+
+
+def workspace_regions(task: Task, source_poses: dict[str, np.ndarray], margin: float = MARGIN_M,
+                      yaw_margin: float = MARGIN_RAD) -> dict[str, PlacementRegion]:
     """Object name -> its placement region for a source demo whose initial object poses are
-    ``source_poses`` (``{name: T_world_obj}``)."""
+    ``source_poses`` (``{name: T_world_obj}``): the workspace grown by ``margin`` metres and
+    ``yaw_margin`` radians. A region bounds where the centre of an object's visible points
+    lands, which lies a few centimetres from its body origin (towards the camera); the margin
+    lets the body origins of the placements span the whole workspace. An object whose
+    workspace has no yaw range (a sphere) gets none."""
     out = {}
     for obj in task.objects:
         ws, yaw = obj.workspace, yaw_of(source_poses[obj.name])
-        out[obj.name] = PlacementRegion(tuple(ws.x), tuple(ws.y), (ws.yaw[0] - yaw, ws.yaw[1] - yaw))
+        turn = yaw_margin if ws.yaw[1] > ws.yaw[0] else 0.0
+        out[obj.name] = PlacementRegion((ws.x[0] - margin, ws.x[1] + margin), (ws.y[0] - margin, ws.y[1] + margin),
+                                        (ws.yaw[0] - yaw - turn, ws.yaw[1] - yaw + turn))
     return out
 
 
