@@ -160,3 +160,15 @@ def test_the_pot_food_source_of_seed_9127_plans_with_the_default_config(pot_food
     wide = Planner(source, scene.robot, workspace_config(EditConfig(), make_task("pot_food"), poses))
     plan = wide.plan(0, 0, 0)
     assert not isinstance(plan, PlanFailure), plan.rejections
+
+
+def test_objects_standing_close_are_not_one_group_but_one_resting_on_another_is():
+    from r2rdreamer.editing.feasibility import overlapping_pairs, resting_pairs
+
+    grid = np.stack(np.meshgrid(np.linspace(0, 0.1, 21), np.linspace(0, 0.1, 21)), -1).reshape(-1, 2)
+    box = np.column_stack([grid, np.full(len(grid), 0.02)])
+    beside = box + [0.104, 0.0, 0.0]  # 4 mm apart: too close for the clearance, but side by side
+    cloth = box * [1.0, 1.0, 0.0] + [0.02, 0.0, 0.05]  # draped over the box's top
+    points = {1: box, 2: beside, 3: cloth}
+    assert (1, 2) in overlapping_pairs(points, 0.005, 0.01)
+    assert resting_pairs(points, 0.005) == {(1, 3), (2, 3)}
