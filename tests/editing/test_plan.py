@@ -13,13 +13,8 @@ from r2rdreamer.editing.segments import GRASP, PLACE
 from r2rdreamer.editing.session import plan_many
 from r2rdreamer.editing.source import EditSource
 from r2rdreamer.projection.video import ControlVideo
-from r2rdreamer.robot.model import robot_model
 from r2rdreamer.scene.source import SourceScene
-from r2rdreamer.sim.env import TabletopEnv
-from r2rdreamer.sim.record import record_demo
 from r2rdreamer.sim.replay import Judge
-from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
 STILL = EditConfig(sampling=SamplingConfig(objects={"default": TransformRange.zero()}),
                    variation=VariationConfig(robot_start=(0.0, 0.0)))

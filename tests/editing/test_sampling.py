@@ -130,6 +130,8 @@ def test_advice_names_the_commonest_cause_and_the_setting_to_change():
     assert lines[0].startswith("joint_jump: panda_joint7 in the grasp of pot (12 candidates): ")
     assert "max_joint_step" in lines[0] and "clearance" in lines[1]
     assert Rejection("overlap", "onion and pot").key == "overlap: onion and pot"
+    motion = advice({"joint_jump: panda_joint7 in the motion to the grasp of pot": 2})[0]
+    assert "retime_rounds" in motion and "source timing" not in motion
 
 
 @pytest.fixture(scope="module")

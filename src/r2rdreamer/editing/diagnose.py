@@ -22,7 +22,9 @@ _HINTS = {
     "out_of_view": "narrow the placements or editing.variation.camera_*, or lower editing.sampling.min_in_view",
     "unreachable": "narrow that object's editing.sampling.objects / regions x, y or yaw towards the source pose",
     "joint_jump": "a moved skill keeps its source timing: narrow that object's yaw range, or raise "
-                  "editing.motion.max_joint_step / retime_rounds",
+                  "editing.motion.max_joint_step",
+    "joint_jump_motion": "the motion still steps too far after editing.motion.retime_rounds slow-downs (or IK "
+                         "changed branch): raise retime_rounds or max_joint_step, or narrow that object's yaw range",
     "collision": "add transit heights to editing.motion.lifts, or narrow the placements of the objects involved",
 }
 
@@ -68,7 +70,8 @@ def advice(details: Mapping[str, int], top: int = 3) -> list[str]:
     """Up to ``top`` lines, commonest first: ``"joint_jump: panda_joint7 ... (12 candidates): <hint>"``."""
     lines = []
     for key, n in sorted(details.items(), key=lambda kv: (-kv[1], kv[0]))[:top]:
-        reason = key.split(":", 1)[0]
-        hint = _HINTS.get(reason, "")
+        reason, _, detail = key.partition(": ")
+        motion = reason == "joint_jump" and " in the motion " in detail
+        hint = _HINTS.get("joint_jump_motion" if motion else reason, "")
         lines.append(f"{key} ({n} candidate{'s' if n != 1 else ''})" + (f": {hint}" if hint else ""))
     return lines
