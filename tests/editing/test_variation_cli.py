@@ -74,6 +74,10 @@ def test_plan_command_says_why_a_source_yields_no_plan(sim_demo, tmp_path, capsy
     advice = text.split("commonest first:")[1].strip().splitlines()
     assert advice[0].strip().startswith("off_table: ") and "(6 candidates): " in advice[0]
     assert "editing.sampling" in advice[0]
+    cfg.write_text("editing:\n  sampling:\n    regions: {pot: {x: [0.6, 0.3], y: [-0.3, 0.3]}}\n")
+    assert main(["plan", str(src), "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: {cfg}: editing.sampling.regions.pot: x: low 0.6 is above high 0.3"]
     cfg.write_text("editing:\n  sampling:\n    regions: {kettle: {x: [0.3, 0.6], y: [-0.3, 0.3]}}\n")
     assert main(["plan", str(src), "--config", str(cfg)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
