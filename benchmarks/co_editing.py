@@ -112,7 +112,8 @@ def main() -> None:
     summary = []
     for name in args.tasks.split(","):
         log = folder / f"{name}.jsonl"
-        rows = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+        rows = list({r["seed"]: r for r in map(json.loads, log.read_text().splitlines())}.values()) \
+            if log.exists() else []  # one row per source, should two runs have shared the log
         done = {r["seed"] for r in rows}
         env, judge = TabletopEnv(make_task(name), DEFAULT_CAMERAS[:1], size), Judge()
         for seed in range(args.seed, args.seed + args.sources):
