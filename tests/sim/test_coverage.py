@@ -32,7 +32,9 @@ def test_coverage_counts_configurations_inside_every_objects_box():
     placements = [{"a": pose(x, y, 0.0, yaw), "b": pose(0.5, 0.0, 0.0, 0.0)}
                   for x, y, yaw in [(0.3, -0.2, -0.5), (0.6, 0.2, 0.5), (0.45, 0.0, 0.0)]]
     lo, hi, centre = covered_ranges(placements)["a"]
-    np.testing.assert_allclose(lo, [0.3, -0.2, -0.5]) and np.testing.assert_allclose(hi, [0.6, 0.2, 0.5])
+    np.testing.assert_allclose(lo, [0.3, -0.2, -0.5])
+    np.testing.assert_allclose(hi, [0.6, 0.2, 0.5])
+    assert abs(centre) < 1e-12
     inside = {"a": pose(0.4, 0.1, 0.0, 0.2), "b": pose(0.5, 0.0, 0.0, 0.0)}
     outside_x = {"a": pose(0.7, 0.1, 0.0, 0.2), "b": pose(0.5, 0.0, 0.0, 0.0)}
     outside_yaw = {"a": pose(0.4, 0.1, 0.0, 0.8), "b": pose(0.5, 0.0, 0.0, 0.0)}
