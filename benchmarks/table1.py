@@ -51,9 +51,14 @@ LABELS = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer (classical)",
 L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
 
 
+def command(*args: str) -> str:
+    """``r2rdreamer ARGS`` as a shell line."""
+    return " ".join(["r2rdreamer", *map(shlex.quote, args)])
+
+
 def cli(log: list[str], *args: str) -> str:
     """Run ``r2rdreamer ARGS`` (recorded in ``log``); stop the protocol on failure."""
-    log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
+    log.append(command(*args))
     done = subprocess.run([EXE, *args], capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
@@ -64,7 +69,7 @@ def made(log: list[str], path: Path, *args: str) -> Path:
     """``path``, made by ``r2rdreamer ARGS`` unless it exists; the command is recorded either
     way, so every cell lists all it was made from."""
     if path.exists():
-        log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
+        log.append(command(*args))
     else:
         cli(log, *args)
     return path

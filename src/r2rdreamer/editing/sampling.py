@@ -179,11 +179,12 @@ class Planner:
         view = {k: fraction_in_view(p, camera) for k, p in pts.items()}
         return pairs, off, view
 
-    def static_configurations(self, c: Candidate) -> dict[int, dict[int, np.ndarray]]:
+    def static_configurations(self, skills: dict[int, np.ndarray],
+                              initial: dict[int, np.ndarray]) -> dict[int, dict[int, np.ndarray]]:
         """Source frame of each static configuration -> object id -> its transform there: the
-        initial one, or that of the last placement that put it (or what it rides on) down."""
-        skills, X = self.transforms(c)
-        X = dict(X)
+        initial one, or that of the last placement that put it (or what it rides on) down
+        (``skills`` and ``initial`` as ``transforms`` gives them)."""
+        X = dict(initial)
         out = {0: dict(X)}
         for j, s in enumerate(self.segs):
             if s.kind == PLACE:
@@ -196,12 +197,12 @@ class Planner:
     def static_rejection(self, c: Candidate) -> Rejection | None:
         """The first static test ``c`` fails (see the module), or None."""
         s = self.config.sampling
-        _, initial = self.transforms(c)
+        skills, initial = self.transforms(c)
         for k in self.ids:
             region = s.regions.get(self.source.name(k))
             if region is not None and not region.contains(transform_points(initial[k], self.source.pivots[k][None])[0]):
                 return Rejection("out_of_region", self.source.name(k))
-        for f, X in self.static_configurations(c).items():
+        for f, X in self.static_configurations(skills, initial).items():
             pairs, off, view = self._static_state(f, X, c.camera)
             src_pairs, src_off, src_view = self._source_state[f]
             when = "" if f == 0 else f" after {self.labels.ending_at(f)}"
