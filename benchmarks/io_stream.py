@@ -24,10 +24,10 @@ import json, resource, sys, time
 from dataclasses import replace
 from pathlib import Path
 import numpy as np
-from r2rdreamer.episode import CameraStream
-from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.core.episode import CameraStream
+from r2rdreamer.core.frames import LoaderFrames
 from r2rdreamer.io import open_dataset, write_dataset
-from r2rdreamer.sample import sample_episode
+from r2rdreamer.io.synthetic import sample_episode
 mode, fmt, path, n = sys.argv[1], sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
 if mode == "write":
     ep = sample_episode(n, (640, 480))

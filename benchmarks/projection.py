@@ -66,7 +66,7 @@ def frame_rates(camera, repeats: int) -> dict:
     from r2rdreamer.geometry.camera import transform_points
     from r2rdreamer.geometry.se3 import invert
     from r2rdreamer.projection.render import project_frame, render_environment
-    from r2rdreamer.sim.scene_frame import scene_frame
+    from _scene_frame import scene_frame
 
     f = scene_frame("pot_food", SIZE, camera=camera)
     env, objects, K, T = f.lifted.environment, f.objects, f.K, f.T_world_cam
@@ -87,7 +87,7 @@ def looped(episode, n: int):
     """``episode`` played forwards and backwards until it has ``n`` frames (frames load lazily)."""
     import dataclasses
 
-    from r2rdreamer.frames import LoaderFrames
+    from r2rdreamer.core.frames import LoaderFrames
 
     m = episode.num_frames
     idx = np.array([t % (2 * m - 2) if t % (2 * m - 2) < m else 2 * m - 2 - t % (2 * m - 2) for t in range(n)])
@@ -162,7 +162,7 @@ def main() -> None:
     if args.child:
         stream_child(args.child[0], int(args.child[1]))
         return
-    from r2rdreamer.sim.scene_frame import CLOSE_CAMERA
+    from _scene_frame import CLOSE_CAMERA
     from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
     results = {}

@@ -123,7 +123,7 @@ def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
     import numpy as np
     import yaml
 
-    from r2rdreamer.configs import to_mapping
+    from r2rdreamer.utils.mapping import to_mapping
     from r2rdreamer.io import open_dataset
     from r2rdreamer.sim.tasks import make_task
     from r2rdreamer.sim.workspace import workspace_regions
@@ -259,7 +259,7 @@ def details(cells: dict, tasks: list[str]) -> str:
 def plot(cells: dict, task: str, path: Path) -> None:
     """Success against the number of source demos: workspace demos as a line, 1 + R2RDreamer as
     points at one source demo, 95% Wilson bars."""
-    from r2rdreamer.plots import success_plot
+    from r2rdreamer.utils.plots import success_plot
 
     def point(s) -> tuple[float, float, float, float]:
         return (1.0 if s.cell.startswith("1") else float(s.cell), s.successes / s.trials, *wilson(s.successes, s.trials))

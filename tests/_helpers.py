@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.sample import sample_episode
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.io.synthetic import sample_episode
 
 SIZE = (64, 48)
 FRAMES = 12

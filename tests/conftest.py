@@ -13,7 +13,7 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
 from _helpers import make_episode  # noqa: E402
 
-from r2rdreamer.episode import Episode  # noqa: E402
+from r2rdreamer.core.episode import Episode  # noqa: E402
 from r2rdreamer.io import write_dataset  # noqa: E402
 
 

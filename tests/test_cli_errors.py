@@ -180,3 +180,58 @@ def test_failed_lerobot_write_leaves_no_partial_output(capfd, copy_of, tmp_path)
     dst = tmp_path / "out_lerobot"
     assert_bad_input(capfd, "cannot decode image", "convert", root, dst, "--format", "lerobot")
     assert not dst.exists() and not list(tmp_path.glob(".out_lerobot*"))
+
+
+def _calibration(path: Path, K: np.ndarray, size: tuple[int, ...]) -> Path:
+    keys = "".join(f"    {k}: {v}\n" for k, v in zip(("width", "height"), size))
+    path.write_text(f"cameras:\n  front:\n    K: {np.asarray(K).tolist()}\n{keys}")
+    return path
+
+
+def test_calibration_for_another_resolution_is_rescaled_or_refused(capfd, written, episodes, tmp_path):
+    """A calibration's width / height are checked against the stream: a resize of it (same
+    aspect ratio) gets ``K`` scaled, any other size exits 2 naming the field; a calibration
+    without them applies as it is."""
+    from r2rdreamer.geometry.camera import scaled_intrinsics
+    from r2rdreamer.io import load_calibration, open_dataset
+
+    cam = episodes[0].cameras["front"]
+    w, h = cam.image_size
+    K2 = scaled_intrinsics(cam.K, (w, h), (2 * w, 2 * h))  # the same camera calibrated at twice the size
+    calib = _calibration(tmp_path / "calib.yaml", K2, (2 * w, 2 * h))
+    got = open_dataset(written["lerobot"], calibration=load_calibration(calib)).episode(0).cameras["front"]
+    np.testing.assert_allclose(got.K, cam.K, atol=1e-9)
+    _calibration(calib, K2, ())
+    got = open_dataset(written["lerobot"], calibration=load_calibration(calib)).episode(0).cameras["front"]
+    np.testing.assert_allclose(got.K, K2)  # no size given: taken as the stream's
+    _calibration(calib, K2, (2 * w, h))
+    assert_bad_input(capfd, f"cameras.front.width: the calibration is for {2 * w}x{h} px but the stream is {w}x{h}",
+                     "inspect", written["lerobot"], "--calibration", calib)
+    _calibration(calib, K2, (w,))
+    assert_bad_input(capfd, "cameras.front.height: width and height come together", "inspect", written["lerobot"],
+                     "--calibration", calib)
+    _calibration(calib, K2, (w, -3))
+    assert_bad_input(capfd, "cameras.front.height: must be a positive integer", "inspect", written["lerobot"],
+                     "--calibration", calib)
+
+
+def test_an_internal_error_is_not_turned_into_bad_input(written, monkeypatch):
+    """A bug (here: lerobot's loader failing an assertion) escapes the damaged-input handling
+    and ``main``, instead of becoming exit 2 'input is corrupt'."""
+    import lerobot.datasets.lerobot_dataset as lds
+
+    def broken(*args, **kwargs):
+        raise AssertionError("a bug, not a damaged file")
+
+    monkeypatch.setattr(lds, "LeRobotDataset", broken)
+    with pytest.raises(AssertionError, match="a bug"):
+        main(["inspect", str(written["lerobot"])])
+
+
+def test_console_script_exits_1_with_a_traceback_on_an_internal_error(written):
+    code = ("import sys, r2rdreamer.commands.dataset as d\n"
+            "def bug(*a, **k):\n    raise ZeroDivisionError('internal')\n"
+            "d.summarize = bug\nfrom r2rdreamer.cli import main\nsys.exit(main(['inspect', sys.argv[1]]))\n")
+    proc = subprocess.run([sys.executable, "-c", code, str(written["hdf5"])], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "Traceback" in proc.stderr and "ZeroDivisionError: internal" in proc.stderr

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from r2rdreamer import __version__
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 COMMAND_MODULES = ("r2rdreamer.commands.dataset", "r2rdreamer.commands.plan", "r2rdreamer.commands.augment",
                    "r2rdreamer.commands.score", "r2rdreamer.commands.sim", "r2rdreamer.commands.demo",

@@ -14,7 +14,7 @@ from r2rdreamer.completion.wan.lora import add_lora
 from r2rdreamer.completion.wan.model import PRESETS
 from r2rdreamer.completion.wan.sample import SamplerConfig
 from r2rdreamer.completion.wan.train import TrainConfig, train
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.projection.render import ControlFrame
 from _helpers import sim_pairs
 

@@ -152,7 +152,7 @@ def test_composition_keeps_every_control_pixel_beyond_the_feather_exactly():
 
 def test_a_checkpoint_loads_back_identically_and_a_bad_folder_is_refused(tmp_path):
     from r2rdreamer.completion.wan.checkpoint import load
-    from r2rdreamer.errors import InputError
+    from r2rdreamer.core.errors import InputError
 
     path = _small_checkpoint(tmp_path)
     a, b = load(path), load(path)

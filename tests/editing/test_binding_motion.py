@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from r2rdreamer.configs import from_mapping, to_mapping
+from r2rdreamer.utils.mapping import from_mapping, to_mapping
 from r2rdreamer.editing.binding import bind, rigid_transform
 from r2rdreamer.editing.config import EditConfig, TransformRange
 from r2rdreamer.editing.motion import path_length, retimed_frames, transit
 from r2rdreamer.editing.segments import GRASP, MOTION, PLACE, Segment
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 
 def _pick_place(obj, targets, riders=()):

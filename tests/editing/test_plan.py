@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from r2rdreamer.augment.render import frame_edits
 from r2rdreamer.editing.config import EditConfig, MotionConfig, SamplingConfig, TransformRange, VariationConfig
 from r2rdreamer.editing.sampling import Candidate, PlanFailure, Planner, Rejection
 from r2rdreamer.editing.segments import GRASP, PLACE
@@ -152,7 +153,7 @@ def test_plans_are_identical_for_one_or_two_workers_and_feed_the_projection(brid
     plan = one[0]
     json.dumps(plan.to_dict())  # provenance is plain data
     assert plan.actions(scene.episode.action_spec).shape == (plan.num_frames, 7)
-    edits = list(plan.frame_edits())
+    edits = list(frame_edits(plan))
     assert len(edits) == plan.num_frames
     video = ControlVideo(scene.prepare(stride=8), plan.camera)
     frame = video.frame(edits[len(edits) // 2])

@@ -12,7 +12,7 @@ from r2rdreamer.editing.kinematics import half_turn
 from r2rdreamer.editing.sampling import Candidate, PlanFailure, Planner
 from r2rdreamer.editing.segments import PLACE
 from r2rdreamer.editing.source import EditSource
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.camera import transform_points
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.scene.source import SourceScene

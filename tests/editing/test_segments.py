@@ -7,7 +7,7 @@ import pytest
 
 from r2rdreamer.editing.segments import (GRASP, MOTION, PLACE, ParseConfig, Segment, format_table,
                                          gripper_events, manual_segments, parse_segments)
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.scene.source import SourceScene
 from r2rdreamer.sim.env import TabletopEnv

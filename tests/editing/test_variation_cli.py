@@ -9,7 +9,7 @@ from r2rdreamer.editing.variation import look_at_point, perturb_camera, start_co
 from r2rdreamer.geometry.camera import intrinsics_from_fovy, look_at, project, transform_points
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.io import write_dataset
-from r2rdreamer.projection.video import TargetCamera
+from r2rdreamer.geometry.camera import TargetCamera
 
 
 def test_a_turned_camera_keeps_looking_at_the_same_table_point():

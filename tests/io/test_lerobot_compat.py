@@ -10,7 +10,7 @@ import yaml
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from r2rdreamer.io import load_calibration, open_dataset
-from r2rdreamer.summary import summarize
+from r2rdreamer.io.summary import summarize
 
 DOCUMENTED_KEYS = {
     "observation.images.front", "observation.depth.front", "observation.masks.front",

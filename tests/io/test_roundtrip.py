@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from _helpers import make_episode, psnr
 
-from r2rdreamer.episode import CameraStream, Episode
-from r2rdreamer.frames import ArrayFrames
+from r2rdreamer.core.episode import CameraStream, Episode
+from r2rdreamer.core.frames import ArrayFrames
 from r2rdreamer.io import open_dataset, write_dataset
 
 # Depth tolerance per format: LeRobot quantises linearly to 1 mm steps (max error 0.5 mm),
@@ -107,7 +107,7 @@ def test_frames_are_lazy(written):
 @pytest.mark.parametrize("fmt,name", [("lerobot", "ds"), ("hdf5", "ds.hdf5"), ("folder", "ds")])
 def test_every_frame_of_a_longer_episode_survives(tmp_path, fmt, name):
     """Encoders that buffer frames (B-frames, lookahead) must not drop an episode's tail."""
-    from r2rdreamer.sample import sample_episode
+    from r2rdreamer.io.synthetic import sample_episode
 
     ep = sample_episode(num_frames=70, size=(32, 24))
     write_dataset(iter([ep]), tmp_path / name, fmt)

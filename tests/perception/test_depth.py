@@ -5,7 +5,7 @@ alignment of relative depth."""
 import numpy as np
 import pytest
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.perception.depth import DepthEstimator, align_to_robot, fill_holes
 from r2rdreamer.perception.video import VideoInput
 from _helpers import tiny_depth_model

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from r2rdreamer.cli import main
-from r2rdreamer.frames import ArrayFrames
+from r2rdreamer.core.frames import ArrayFrames
 from r2rdreamer.io import open_dataset, write_dataset
 from _helpers import tiny_depth_model
 

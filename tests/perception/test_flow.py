@@ -6,7 +6,7 @@ At this test resolution a box is about 6x6 px; the 0.8 target is measured at the
 import numpy as np
 import pytest
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.perception import make_segmenter
 from r2rdreamer.perception.base import ObjectPrompt
 from r2rdreamer.perception.quality import IoUReport

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from r2rdreamer.cli import main
-from r2rdreamer.errors import InputError
-from r2rdreamer.frames import ArrayFrames
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.frames import ArrayFrames
 from r2rdreamer.perception import make_segmenter
 from r2rdreamer.perception.base import ObjectPrompt
 from r2rdreamer.perception.video import VideoInput

@@ -77,7 +77,7 @@ def test_first_frame_has_a_pixel_grid(unmasked, tmp_path, capsys):
 
 
 def test_prompts_file_errors_name_the_entry(tmp_path):
-    from r2rdreamer.errors import InputError
+    from r2rdreamer.core.errors import InputError
 
     bad = {
         "a.yaml": ("objects: [{box: [1, 2, 3, 4]}]", "objects\\[0\\]: each prompt needs a 'name'"),

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.policy.cells import CellSummary, read_cells
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.policy.actions import PolicyActions
 
 

@@ -5,7 +5,7 @@ depth units and robot calibration errors all at once)."""
 from _helpers import psnr
 
 from r2rdreamer.projection.render import ROBOT, project_frame, render_environment
-from r2rdreamer.sim.scene_frame import scene_frame
+from _scene_frame import scene_frame
 
 SIZE = (160, 120)
 

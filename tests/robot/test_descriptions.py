@@ -35,7 +35,7 @@ def test_panda_urdf_is_one_description_for_mujoco_and_the_pipeline():
 def test_a_recorded_urdf_path_from_another_machine_falls_back_to_the_built_in_description(tmp_path):
     import pytest
 
-    from r2rdreamer.errors import InputError
+    from r2rdreamer.core.errors import InputError
     from r2rdreamer.robot.descriptions import resolve_urdf
 
     assert resolve_urdf("panda", "/elsewhere/.cache/panda.urdf") == panda_urdf()

@@ -8,7 +8,7 @@ import pytest
 import r2rdreamer.sim  # noqa: F401  (offscreen GL backend before mujoco loads)
 import mujoco
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.camera import transform_points
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.geometry.zbuffer import splat

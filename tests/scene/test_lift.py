@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.robot.appearance import RobotAppearance
 from r2rdreamer.scene.source import SourceScene
 

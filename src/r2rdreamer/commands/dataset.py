@@ -9,9 +9,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from r2rdreamer.episode import Episode
+from r2rdreamer.core.episode import Episode
 from r2rdreamer.io import FORMATS, DatasetReader, load_calibration, open_dataset, output_format, write_dataset
-from r2rdreamer.summary import summarize
+from r2rdreamer.io.summary import summarize
 
 
 def register(sub: argparse._SubParsersAction) -> None:

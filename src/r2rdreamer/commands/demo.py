@@ -9,16 +9,19 @@ the augmented demos in the simulator as the judge.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shutil
+import sys
 from pathlib import Path
 
 from r2rdreamer.commands.options import parse_size
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
-from r2rdreamer.summary import summarize
+from r2rdreamer.io.summary import summarize
 
 DEFAULT_TASK = "pot_food"
+MARKER = ".r2rdreamer-demo"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +35,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_demo)
 
 
+def prepare_out(out: Path) -> None:
+    """Make ``out`` for a fresh demo. A folder an earlier ``demo`` made (it holds ``MARKER``) is
+    replaced; any other non-empty folder, or a file, is refused (exit 2) and left as it is."""
+    if out.exists():
+        if not out.is_dir():
+            raise InputError("exists and is not a directory", str(out))
+        if any(out.iterdir()):
+            if not (out / MARKER).is_file():
+                raise InputError("is a non-empty directory that `r2rdreamer demo` did not make; pass an empty or new "
+                                 "--out", str(out))
+            shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("made by `r2rdreamer demo`; the next demo with this --out replaces this folder\n")
+
+
 def run_demo(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.record import record_demos
@@ -43,8 +61,7 @@ def run_demo(args: argparse.Namespace) -> int:
     task = make_task(args.task)
     size = parse_size(args.size)
     out: Path = args.out
-    if out.exists():
-        shutil.rmtree(out)
+    prepare_out(out)
     source = out / f"{task.name}_source"
     env = TabletopEnv(task, size=size)
     n = write_dataset(record_demos(env, args.episodes, args.seed), source, "lerobot")
@@ -52,13 +69,16 @@ def run_demo(args: argparse.Namespace) -> int:
     print(f"recorded {n} {task.name} source demo(s) -> {source}\n")
     reader = open_dataset(source)
     print("\n".join(summarize(reader).lines()) + "\n")
-    from r2rdreamer.cli import main
+    from r2rdreamer.augment import augment
+    from r2rdreamer.augment.config import RunConfig
 
     augmented = out / "augmented"
-    code = main(["augment", str(source), "--out", str(augmented), "--num", str(args.num), "--seed", str(args.seed),
-                 "--previews", str(args.num)])
-    if code:
-        return code
+    config = RunConfig()
+    config = dataclasses.replace(config, output=dataclasses.replace(config.output, previews=args.num))
+    result = augment(source, augmented, num=args.num, seed=args.seed, config=config, progress=sys.stderr.isatty())
+    r = result.report
+    print(f"augmented: {r['produced']} demos ({r['requested']} requested, {r['attempts']} candidates) in "
+          f"{result.seconds:.0f} s")
     judge = Judge()
     summary = report([judge.replay(ep)[0] for ep in open_dataset(augmented / "dataset")])
     (out / "replay_report.json").write_text(json.dumps(summary, indent=1))

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from r2rdreamer.commands.dataset import _source_options, open_source
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.frames import LoaderFrames
 from r2rdreamer.io import FORMATS, write_dataset
 from r2rdreamer.perception.depth import SPACES, DepthEstimator, align_to_robot, fill_holes
 from r2rdreamer.perception.video import VideoInput

@@ -14,12 +14,13 @@ from collections import Counter
 from pathlib import Path
 
 from r2rdreamer.commands.dataset import _source_options, open_source
-from r2rdreamer.config import load_run_config
+from r2rdreamer.commands.options import parse_episodes
+from r2rdreamer.augment.config import load_run_config
 from r2rdreamer.editing.diagnose import REASONS, advice
 from r2rdreamer.editing.sampling import PlanFailure
 from r2rdreamer.editing.segments import format_table
 from r2rdreamer.editing.session import plan_source
-from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io.base import atomic_output
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.scene.source import SourceScene
@@ -40,19 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_plan)
 
 
-def _indices(text: str | None, n: int) -> list[int]:
-    if text is None:
-        return list(range(n))
-    try:
-        out = [int(v) for v in text.split(",")]
-    except ValueError:
-        raise InputError(f"expected comma-separated integers, got {text!r}", "--episodes") from None
-    bad = [i for i in out if not 0 <= i < n]
-    if bad:
-        raise InputError(f"episode {bad[0]} out of range (the dataset has {n})", "--episodes")
-    return out
-
-
 def run_plan(args: argparse.Namespace) -> int:
     if args.num < 1 or args.workers < 1:
         raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
@@ -61,7 +49,7 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.out is not None and args.out.exists() and not args.overwrite:
         raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))
     rows, rejections, failed = [], Counter(), 0
-    for index in _indices(args.episodes, len(reader)):
+    for index in parse_episodes(args.episodes, len(reader)):
         details: Counter[str] = Counter()
         ep = reader.episode(index)
         with input_context(f"{args.src}: episode {ep.episode_id}"):

@@ -7,8 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from r2rdreamer.configs import from_mapping
-from r2rdreamer.errors import InputError
+from r2rdreamer.utils.mapping import from_mapping
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.metadata import load_structured_file
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from r2rdreamer.completion.metrics import masked_mse, psnr_from_sse, ssim_map
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset
 from r2rdreamer.io.base import atomic_output
 

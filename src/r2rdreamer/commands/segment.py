@@ -4,28 +4,19 @@ with a pixel grid to write the prompts from)."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import shutil
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from r2rdreamer.commands.dataset import _source_options, open_source
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.framestore import FrameStore
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import FORMATS, write_dataset
 from r2rdreamer.perception import BACKENDS, make_segmenter
-from r2rdreamer.perception.prompts import PromptFile, grid_image, load_prompts
+from r2rdreamer.perception.dataset import SegmentOptions, segmented
+from r2rdreamer.perception.prompts import grid_image, load_prompts
 from r2rdreamer.perception.quality import IoUReport
-from r2rdreamer.perception.video import VideoInput
-
-PALETTE = np.array([[0, 0, 0], [230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48],
-                    [145, 30, 180], [70, 240, 240], [240, 50, 230], [210, 245, 60]], np.uint8)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,7 +58,8 @@ def run_segment(args: argparse.Namespace) -> int:
     reader = open_source(args, args.src)
     scratch = args.out.parent / f".{args.out.name}.segment" if args.out else None
     reports: dict[str, IoUReport] = {}
-    episodes = _segmented(args, reader, segmenter, prompts, scratch, reports)
+    options = SegmentOptions(str(args.src), args.camera, args.truth, args.preview, args.quiet)
+    episodes = segmented(options, reader, segmenter, prompts, scratch, reports)
     if args.out is not None:
         fmt = args.format or reader.format_name
         n = write_dataset(episodes, args.out, fmt, overwrite=args.overwrite)
@@ -80,83 +72,6 @@ def run_segment(args: argparse.Namespace) -> int:
     return 0
 
 
-def segment_dataset(src: Path, reader, prompts_path: Path, out: Path, backend: str = "flow",
-                    quiet: bool = True) -> Path:
-    """Write ``reader``'s episodes with masks from ``prompts_path`` to ``out`` (the ``augment
-    --prompts`` step); an ``out`` already there is a finished one (written atomically) and kept."""
-    if out.exists():
-        return out
-    prompts = load_prompts(prompts_path)
-    args = argparse.Namespace(src=src, camera=None, truth=False, preview=None, quiet=quiet)
-    scratch = out.parent / f".{out.name}.segment"
-    write_dataset(_segmented(args, reader, make_segmenter(backend), prompts, scratch, {}), out, reader.format_name)
-    return out
-
-
-def _segmented(args, reader, segmenter, prompts: PromptFile | None, scratch: Path,
-               reports: dict[str, IoUReport]) -> Iterator[Episode]:
-    from r2rdreamer.robot.model import robot_model
-
-    robot = None
-    try:
-        for k in range(len(reader)):
-            ep = reader.episode(k)
-            with input_context(f"{args.src}: episode {ep.episode_id}"):
-                camera = args.camera or (prompts.camera if prompts else None) or next(iter(ep.cameras))
-                if robot is None and ep.cameras.get(camera) is not None and ep.cameras[camera].has_calibration:
-                    robot = robot_model(ep.robot.description)
-                video = VideoInput.from_episode(ep, camera, robot)
-                if args.truth and video.truth is None:
-                    raise InputError("--truth needs the source's own masks; this camera has none", f"cameras.{camera}")
-                remap = None
-                session = segmenter.start(video)
-                if prompts is None:  # the given backend: the dataset names its objects
-                    session.names.update(ep.object_names)
-                for j, p in enumerate(prompts.for_episode(ep.episode_id) if prompts else []):
-                    segmenter.add_prompt(session, p, f"{prompts.path}: prompt {j} ({p.name!r})")
-                names = dict(session.names)
-                if args.truth:
-                    remap = _truth_ids(ep.object_names, names)
-                store = FrameStore([camera], video.num_frames, video.size, kinds=("masks",), root=scratch)
-                report = IoUReport(names) if args.truth else None
-                preview = _Preview(args.preview / f"{ep.episode_id}.mp4", ep.fps) if args.preview else None
-                try:
-                    for frame in segmenter.propagate(session):
-                        store.put(frame.t, camera, "masks", frame.labels)
-                        if report is not None:
-                            truth = np.asarray(video.truth[frame.t])
-                            report.add(frame.labels, remap[truth[..., 0] if truth.ndim == 3 else truth])
-                        if preview is not None:
-                            preview.add(video.rgb[frame.t], frame.labels)
-                    if preview is not None:
-                        preview.close()
-                    if report is not None:
-                        reports[ep.episode_id] = report
-                    if not args.quiet:
-                        print(f"segmented {ep.episode_id}: {len(names)} objects, {video.num_frames} frames",
-                              file=sys.stderr)
-                    cam = dataclasses.replace(ep.cameras[camera], masks=store.frames(camera, "masks"))
-                    yield dataclasses.replace(ep, cameras={**ep.cameras, camera: cam}, object_names=names)
-                finally:
-                    store.close()
-    finally:
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
-
-
-def _truth_ids(truth_names: dict[int, str], names: dict[int, str]) -> np.ndarray:
-    """A lookup ``(65536,)`` from the dataset's mask ids to the prompts' ids, matched by name."""
-    by_name = {n: i for i, n in truth_names.items()}
-    missing = [n for n in names.values() if n not in by_name]
-    if missing:
-        raise InputError(f"--truth: the dataset has no object named {missing[0]!r} (it has "
-                         f"{', '.join(sorted(by_name))})", "--prompts")
-    remap = np.zeros(65536, np.uint16)
-    for i, n in names.items():
-        remap[by_name[n]] = i
-    return remap
-
-
 def _print_truth(reports: dict[str, IoUReport], path: Path | None) -> None:
     for ep_id, report in reports.items():
         print(f"\n{ep_id}: IoU against the dataset's masks")
@@ -166,31 +81,6 @@ def _print_truth(reports: dict[str, IoUReport], path: Path | None) -> None:
     if path is not None:
         data = {"mean": round(overall, 4), "episodes": {k: r.to_dict() for k, r in reports.items()}}
         path.write_text(json.dumps(data, indent=1))
-
-
-class _Preview:
-    """An overlay video: each object's mask blended in its colour, outlined."""
-
-    def __init__(self, path: Path, fps: float) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path, self.tmp, self.fps, self.writer = path, path.with_name(f".{path.name}.partial.mp4"), fps, None
-
-    def add(self, rgb: np.ndarray, labels: np.ndarray) -> None:
-        color = PALETTE[labels % len(PALETTE)]
-        on = labels > 0
-        out = rgb.copy()
-        out[on] = (0.5 * rgb[on] + 0.5 * color[on]).astype(np.uint8)
-        edges = cv2.morphologyEx(labels.astype(np.uint16), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
-        out[edges & on] = color[edges & on]
-        if self.writer is None:
-            h, w = out.shape[:2]
-            self.writer = cv2.VideoWriter(str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(self.fps), (w, h))
-        self.writer.write(cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.release()
-            self.tmp.replace(self.path)
 
 
 def _first_frame(args, reader) -> int:

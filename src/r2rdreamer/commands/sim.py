@@ -10,7 +10,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from r2rdreamer.commands.options import parse_size
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import FORMATS, open_dataset, output_format, write_dataset
 from r2rdreamer.io.base import atomic_output, check_output_path
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
 
 
@@ -91,41 +91,3 @@ class NoCompletion(Completion):
             out = frame.rgb.copy()
             out[frame.unknown] = 0
             yield out
-
-
-def make_completion(name: str, **options) -> Completion:
-    """The backend called ``name``: ``classical`` (CPU, no weights), ``none``, or ``wan`` (the
-    learned model; ``checkpoint`` required)."""
-    if name == "none":
-        return NoCompletion()
-    if name == "classical":
-        from r2rdreamer.completion.classical import ClassicalCompletion
-
-        return ClassicalCompletion(**options)
-    if name == "wan":
-        return _wan(**options)
-    raise InputError(f"unknown completion backend {name!r} (classical, none, wan)", "--completion")
-
-
-def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift: float = 1.0,
-         chunk: int | None = None, color_match: bool = True, device: str = "auto",
-         background: bool = True) -> Completion:
-    if checkpoint is None:
-        raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
-                         "completion.wan.checkpoint)", "--completion")
-    from r2rdreamer.completion.wan.backend import WanCompletion
-    from r2rdreamer.completion.wan.sample import SamplerConfig
-
-    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background)
-
-
-def completion_from_config(name: str, config) -> Completion:
-    """The backend ``name`` with its options from a ``CompletionConfig``."""
-    if name == "classical":
-        return make_completion(name, feather=config.feather, inpaint_radius=config.inpaint_radius,
-                               max_age=config.max_age)
-    if name == "wan":
-        w = config.wan
-        return make_completion(name, checkpoint=w.checkpoint, feather=config.feather, steps=w.steps, shift=w.shift,
-                               chunk=w.chunk, color_match=w.color_match, device=w.device, background=w.background)
-    return make_completion(name)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.configs import from_mapping
+from r2rdreamer.utils.mapping import from_mapping
 from r2rdreamer.editing.segments import ParseConfig
 
 Interval = tuple[float, float]

@@ -9,7 +9,7 @@ import numpy as np
 
 from r2rdreamer.geometry.camera import transform_points
 from r2rdreamer.geometry.se3 import invert
-from r2rdreamer.projection.video import TargetCamera
+from r2rdreamer.geometry.camera import TargetCamera
 
 
 def footprint(points: np.ndarray, cell: float, grow: float) -> np.ndarray:

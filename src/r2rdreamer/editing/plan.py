@@ -7,15 +7,14 @@ to the points lifted at the shown source frame (``P^ = X P``).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
+from r2rdreamer.core.actions import ActionSpec
 from r2rdreamer.editing.trajectory import EditedSegment
-from r2rdreamer.projection.video import FrameEdit, TargetCamera
+from r2rdreamer.geometry.camera import TargetCamera
 
 
 @dataclass(frozen=True)
@@ -63,12 +62,6 @@ class EditPlan:
     def num_frames(self) -> int:
         return len(self.source_frames)
 
-    def frame_edits(self) -> Iterator[FrameEdit]:
-        """The projection stage's per-frame edits, in order."""
-        for t, f in enumerate(self.source_frames):
-            yield FrameEdit(int(f), self.joint_positions[t], float(self.gripper_state[t]),
-                            {k: self.object_transforms[t, j] for j, k in enumerate(self.object_ids)})
-
     def actions(self, spec: ActionSpec) -> np.ndarray:
         """Actions ``(T', D)`` in the source's layout: absolute EE poses (the commands), or joint
         targets (the next frame's joints) for a ``joint_position`` layout."""
@@ -80,8 +73,8 @@ class EditPlan:
         return spec.encode(self.commands, self.gripper_action)
 
     def initial_object_poses(self, source_poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Edited initial poses ``{name: T_world_obj}`` from the source's (e.g. a simulator's
-        provenance); objects the plan does not know keep theirs."""
+        """Edited initial poses ``{name: T_world_obj}`` from the source's (e.g. recorded in a
+        simulator); objects the plan does not know keep theirs."""
         out = {name: np.asarray(T, dtype=np.float64) for name, T in source_poses.items()}
         for k, name in zip(self.object_ids, self.object_names):
             if name in out:

@@ -37,9 +37,9 @@ from r2rdreamer.editing.segments import PLACE, held_per_frame
 from r2rdreamer.editing.source import EditSource
 from r2rdreamer.editing.trajectory import Trajectory, assemble, carries, object_transforms, with_gaps
 from r2rdreamer.editing.variation import perturb_camera, start_configuration
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.camera import transform_points
-from r2rdreamer.projection.video import TargetCamera
+from r2rdreamer.geometry.camera import TargetCamera
 from r2rdreamer.robot.model import RobotModel
 
 __all__ = ["REASONS", "Candidate", "Group", "PlanFailure", "Planner", "Rejection"]

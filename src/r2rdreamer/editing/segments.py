@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 GRASP, PLACE, MOTION = "grasp", "place", "motion"
 

@@ -14,7 +14,7 @@ from r2rdreamer.editing.config import EditConfig
 from r2rdreamer.editing.plan import EditPlan
 from r2rdreamer.editing.sampling import PlanFailure, Planner
 from r2rdreamer.editing.source import EditSource
-from r2rdreamer.parallel import one_thread_per_worker, single_threaded
+from r2rdreamer.utils.parallel import one_thread_per_worker, single_threaded
 from r2rdreamer.robot.model import RobotModel
 from r2rdreamer.scene.source import SourceScene
 

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
+from r2rdreamer.core.actions import ActionSpec
 from r2rdreamer.editing.config import EditConfig
 from r2rdreamer.editing.segments import Segment, held_per_frame, manual_segments, parse_segments
-from r2rdreamer.episode import Episode, RobotDescription
-from r2rdreamer.errors import InputError
-from r2rdreamer.projection.video import TargetCamera
+from r2rdreamer.core.episode import Episode, RobotDescription
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.geometry.camera import TargetCamera
 from r2rdreamer.robot.model import RobotModel
 from r2rdreamer.scene.source import SourceScene
 
@@ -148,7 +148,7 @@ def source_commands(episode: Episode, robot: RobotModel) -> tuple[np.ndarray, np
         g = np.asarray(episode.actions)[:, -1] if spec.gripper else None
     else:
         raise InputError("co-editing needs to know what the actions mean (ee_pose_absolute or joint_position); "
-                         "describe them with --action-spec", where)
+                         "describe them with --calibration (its action_spec field)", where)
     if g is None:
         g = episode.robot.gripper if episode.robot.gripper is not None else np.zeros(len(T))
     return T, np.asarray(g, dtype=np.float64)

@@ -29,7 +29,7 @@ from r2rdreamer.editing.config import MotionConfig
 from r2rdreamer.editing.motion import path_length, retimed_frames, transit, transit_pieces
 from r2rdreamer.editing.segments import GRASP, MOTION, PLACE, Segment, held_per_frame
 from r2rdreamer.editing.source import EditSource
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 TRACKING_DECAY = 0.5  # share of the observed pose's tracking error left after each motion frame
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from r2rdreamer.projection.video import TargetCamera
+from r2rdreamer.geometry.camera import TargetCamera
 
 
 def look_at_point(T_world_cam: np.ndarray, plane_z: float) -> np.ndarray:

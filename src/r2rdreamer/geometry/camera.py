@@ -5,6 +5,7 @@ Depth is the z coordinate in the camera frame (metres), 0 = invalid.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -126,3 +127,20 @@ def transform_points(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
         raise ValueError(f"T must be (4, 4), got {T_a_b.shape}")
     p_b = np.asarray(p_b, dtype=np.float64)
     return p_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+
+
+@dataclass(frozen=True)
+class TargetCamera:
+    """The camera the control video is rendered in: ``K (3, 3)``, ``T_world_cam (4, 4)``
+    (OpenCV axes) and ``size = (width, height)`` in pixels."""
+
+    K: np.ndarray
+    T_world_cam: np.ndarray
+    size: tuple[int, int]
+
+    def resized(self, size: tuple[int, int] | None) -> "TargetCamera":
+        """The same view at ``size = (width, height)`` px (the intrinsics scaled; None: unchanged).
+        Rendering at the output size directly costs what the output has, not what the source has."""
+        if size is None or tuple(size) == tuple(self.size):
+            return self
+        return TargetCamera(scaled_intrinsics(self.K, self.size, size), self.T_world_cam, (int(size[0]), int(size[1])))

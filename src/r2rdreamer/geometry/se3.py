@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 ORTHONORMAL_TOL = 1e-4  # float32 storage of a rotation keeps errors ~1e-7; 1e-4 flags real mistakes
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.base import DatasetReader
 from r2rdreamer.io.folder import FolderReader, is_folder_dataset, write_folder
 from r2rdreamer.io.lerobot import LeRobotReader, is_lerobot_dataset

@@ -11,8 +11,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError
 
 
 class DatasetReader(ABC):

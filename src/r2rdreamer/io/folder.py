@@ -20,13 +20,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
-from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.frames import LoaderFrames
 from r2rdreamer.io.base import DatasetReader, atomic_output
 from r2rdreamer.io.metadata import (
     DatasetMeta,
+    frames_size,
     apply_meta,
     as_matrix,
     camera_calibration,
@@ -90,10 +91,13 @@ def _episode_from_doc(doc: dict[str, Any], ep_dir: Path) -> Episode:
     cameras = {}
     for name, cal in meta.cameras.items():
         with input_context(f"cameras.{name}"):
+            rgb = _image_frames(ep_dir / "rgb" / name, n, "rgb")
+        K = cal.for_stream(frames_size(rgb), f"cameras.{name}")
+        with input_context(f"cameras.{name}"):
             cameras[name] = CameraStream(
                 name=name,
-                rgb=_image_frames(ep_dir / "rgb" / name, n, "rgb"),
-                K=cal.K,
+                rgb=rgb,
+                K=K,
                 T_world_cam=cal.T_world_cam,
                 depth=_depth_frames(ep_dir / "depth" / name, n),
                 masks=_image_frames(ep_dir / "masks" / name, n, "masks", required=False),

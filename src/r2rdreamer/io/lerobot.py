@@ -25,13 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
-from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.geometry import matrix_from_pos_quat
 from r2rdreamer.io.base import DatasetReader
 from r2rdreamer.io.lerobot_frames import MaskColumnFrames, VideoFrames
-from r2rdreamer.io.metadata import DatasetMeta, load_structured_file
+from r2rdreamer.io.metadata import DatasetMeta, frames_size, load_structured_file
 
 SIDECAR = "meta/r2rdreamer.json"
 DEFAULT_DEPTH_MAX_M = 4.095  # 4095 12-bit codes -> exactly 1 mm per step
@@ -74,7 +74,7 @@ class LeRobotReader(DatasetReader):
             self.ds = LeRobotDataset(f"local/{self.path.name}", root=self.path, video_backend="pyav",
                                      return_uint8=True, depth_output_unit="m")
             self.hf = self.ds.hf_dataset
-        except Exception as err:  # lerobot/pyarrow/datasets raise many types for damaged files
+        except damaged_dataset_errors() as err:
             broken = _first_unreadable_parquet(self.path)
             where = f"{self.path}: {broken.relative_to(self.path)}" if broken else str(self.path)
             raise InputError(f"cannot load LeRobot dataset ({_root_cause(err)})", where) from None
@@ -188,11 +188,12 @@ class LeRobotReader(DatasetReader):
             return VideoFrames(path, timestamps + offset, tuple(feature["shape"]), key in self.ds.meta.depth_keys,
                                feature.get("info") or {}, self.ds.tolerance_s)
 
+        rgb = video(keys["rgb"])
         with input_context(f"cameras.{name}"):
             return CameraStream(
                 name=name,
-                rgb=video(keys["rgb"]),
-                K=cal.K if cal else None,
+                rgb=rgb,
+                K=cal.for_stream(frames_size(rgb), f"cameras.{name}") if cal else None,
                 T_world_cam=T,
                 depth=video(keys["depth"]) if "depth" in keys else None,
                 masks=MaskColumnFrames(rows, keys["masks"], tuple(self.ds.meta.features[keys["masks"]]["shape"][:2]))
@@ -224,14 +225,25 @@ def _mask_keys(features: dict[str, Any]) -> set[str]:
     return {k for k in features if k.startswith(MASK_PREFIX)}
 
 
+def damaged_dataset_errors() -> tuple[type[BaseException], ...]:
+    """What loading a damaged LeRobot dataset raises inside lerobot, pyarrow and datasets
+    (unreadable files, malformed JSON or parquet, missing columns); our own code does not run
+    there, so these are input faults, not bugs."""
+    import pyarrow as pa
+    from datasets.exceptions import DatasetsError
+
+    return OSError, ValueError, KeyError, IndexError, TypeError, pa.ArrowException, DatasetsError
+
+
 def _first_unreadable_parquet(root: Path) -> Path | None:
     """The first parquet file under ``root`` whose footer cannot be read, if any."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     for path in sorted(root.rglob("*.parquet")):
         try:
             pq.read_metadata(path)
-        except Exception:  # pyarrow raises ArrowInvalid / OSError for damaged files
+        except (pa.ArrowException, OSError):  # what pyarrow raises for a damaged file
             return path
     return None
 

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.errors import InputError
-from r2rdreamer.frames import Frames
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.frames import Frames
 from r2rdreamer.io.base import captured_native_stderr
 
 CHUNK = 16
@@ -64,7 +64,7 @@ class VideoFrames(Frames):
             with captured_native_stderr(replay_on_error=False):
                 frames = decode_video_frames(self.path, ts, self.tolerance_s, "pyav", return_uint8=True,
                                              is_depth=self.is_depth)
-        except Exception as err:  # PyAV raises InvalidDataError / EOFError / FrameTimestampError...
+        except damaged_video_errors() as err:
             text = str(err).strip().splitlines()
             raise InputError(f"cannot decode frames {start}..{stop - 1} ({type(err).__name__}: "
                              f"{text[0] if text else ''}); file truncated or corrupt?", str(self.path)) from None
@@ -92,3 +92,12 @@ class MaskColumnFrames(Frames):
     def _load(self, index: int) -> np.ndarray:
         value = np.asarray(self.rows[index][self.key])
         return np.rint(value).astype(np.uint16).reshape(self.frame_shape)
+
+
+def damaged_video_errors() -> tuple[type[BaseException], ...]:
+    """What decoding a damaged or truncated video raises (PyAV's errors, a missing or short
+    file, lerobot's timestamp check); anything else is a bug and is not turned into exit 2."""
+    import av
+    from lerobot.datasets.video_utils import FrameTimestampError
+
+    return av.error.FFmpegError, FrameTimestampError, EOFError, OSError, ValueError, IndexError, RuntimeError

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.base import atomic_output, captured_native_stderr
 from r2rdreamer.io.lerobot import SIDECAR, quiet_lerobot
 

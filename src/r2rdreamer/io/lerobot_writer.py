@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.episode import CameraStream, Episode
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import CameraStream, Episode
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry import pos_quat_from_matrix
 from r2rdreamer.io.base import atomic_output, captured_native_stderr
 from r2rdreamer.io.lerobot import (
@@ -124,7 +124,7 @@ class LeRobotSink:
 def _sidecar_calibration(cam: CameraStream) -> CameraCalibration:
     """``K`` and, for a static camera, its pose; moving cameras store poses per frame instead."""
     cal = camera_calibration(cam)
-    return CameraCalibration(cal.K, cal.T_world_cam if cam.is_static else None)
+    return CameraCalibration(cal.K, cal.T_world_cam if cam.is_static else None, size=cal.size)
 
 
 def _int_fps(fps: float) -> int:

@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, RobotDescription
-from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, RobotDescription
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.geometry.camera import scaled_intrinsics
 
 
 def as_matrix(value: Any, shape: tuple[int, ...], field_name: str) -> np.ndarray:
@@ -32,13 +33,18 @@ def as_matrix(value: Any, shape: tuple[int, ...], field_name: str) -> np.ndarray
     return arr
 
 
+ASPECT_TOL = 0.01  # relative aspect-ratio difference under which a calibration is a resize of the stream
+
+
 @dataclass(frozen=True)
 class CameraCalibration:
-    """Calibration of one camera. ``T_world_cam`` is ``(4, 4)`` (static) or ``(T, 4, 4)``."""
+    """Calibration of one camera. ``T_world_cam`` is ``(4, 4)`` (static) or ``(T, 4, 4)``;
+    ``size``: the ``(width, height)`` in pixels ``K`` was calibrated at (None: the stream's)."""
 
     K: np.ndarray | None = None
     T_world_cam: np.ndarray | None = None
     keys: dict[str, str] = field(default_factory=dict)  # LeRobot feature keys: rgb/depth/masks
+    size: tuple[int, int] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {}
@@ -46,6 +52,8 @@ class CameraCalibration:
             d["K"] = np.asarray(self.K).tolist()
         if self.T_world_cam is not None:
             d["T_world_cam"] = np.asarray(self.T_world_cam).tolist()
+        if self.size is not None:
+            d["width"], d["height"] = int(self.size[0]), int(self.size[1])
         d.update({f"{k}_key": v for k, v in self.keys.items()})
         return d
 
@@ -63,7 +71,20 @@ class CameraCalibration:
             T = np.asarray(d["T_world_cam"], dtype=np.float64)
             T = as_matrix(T, (4, 4) if T.ndim == 2 else (-1, 4, 4), f"{where}.T_world_cam")
         keys = {k[:-4]: str(d[k]) for k in ("rgb_key", "depth_key", "masks_key") if k in d}
-        return cls(K, T, keys)
+        return cls(K, T, keys, _size(d, where))
+
+    def for_stream(self, image_size: tuple[int, int], where: str) -> np.ndarray | None:
+        """``K`` for a stream of ``image_size = (width, height)``: as calibrated when the sizes
+        agree (or the calibration gives none), scaled when the stream is the calibrated image
+        resized (same aspect ratio), refused (``InputError`` naming ``where.width``) otherwise:
+        a crop or another sensor mode cannot be told from a resize."""
+        if self.K is None or self.size is None or tuple(self.size) == tuple(image_size):
+            return self.K
+        (cw, ch), (w, h) = self.size, image_size
+        if abs((cw / ch) / (w / h) - 1.0) > ASPECT_TOL:
+            raise InputError(f"the calibration is for {cw}x{ch} px but the stream is {w}x{h} px (another aspect "
+                             f"ratio: calibrate at the stream's resolution)", f"{where}.width")
+        return scaled_intrinsics(self.K, (cw, ch), (w, h))
 
 
 @dataclass(frozen=True)
@@ -119,6 +140,7 @@ class DatasetMeta:
                 cal.K if cal.K is not None else base.K,
                 cal.T_world_cam if cal.T_world_cam is not None else base.T_world_cam,
                 {**base.keys, **cal.keys},
+                cal.size if cal.K is not None else base.size,  # the size belongs to the K it came with
             )
         return DatasetMeta(
             cameras,
@@ -127,6 +149,27 @@ class DatasetMeta:
             override.object_names or self.object_names,
             {**self.extra, **override.extra},
         )
+
+
+def frames_size(rgb) -> tuple[int, int]:
+    """``(width, height)`` of an RGB frame sequence (``Frames.frame_shape`` is ``(H, W, 3)``)."""
+    h, w = rgb.frame_shape[:2]
+    return int(w), int(h)
+
+
+def _size(d: dict[str, Any], where: str) -> tuple[int, int] | None:
+    """``(width, height)`` from a calibration mapping, both or neither, positive integers."""
+    if "width" not in d and "height" not in d:
+        return None
+    if "width" not in d or "height" not in d:
+        raise InputError("width and height come together", f"{where}.{'height' if 'width' in d else 'width'}")
+    out = []
+    for key in ("width", "height"):
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+            raise InputError(f"must be a positive integer (pixels), got {v!r}", f"{where}.{key}")
+        out.append(v)
+    return out[0], out[1]
 
 
 def parse_object_names(raw: Any) -> dict[int, str]:
@@ -169,10 +212,11 @@ def apply_meta(episode: Episode, meta: DatasetMeta | None) -> Episode:
         if cal is None:
             cameras[name] = cam
             continue
+        K = cal.for_stream(cam.image_size, f"cameras.{name}") if cal.K is not None else cam.K
         with input_context(f"cameras.{name}"):
             cameras[name] = CameraStream(
                 name, cam.rgb,
-                cal.K if cal.K is not None else cam.K,
+                K,
                 cal.T_world_cam if cal.T_world_cam is not None else cam.T_world_cam,
                 cam.depth, cam.masks,
             )
@@ -193,4 +237,4 @@ def camera_calibration(cam: CameraStream) -> CameraCalibration:
     T = cam.T_world_cam
     if T is not None and cam.is_static:
         T = T[0]
-    return CameraCalibration(cam.K, T)
+    return CameraCalibration(cam.K, T, size=cam.image_size if cam.K is not None else None)

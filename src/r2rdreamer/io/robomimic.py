@@ -28,13 +28,14 @@ from typing import Any
 import h5py
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
-from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.frames import LoaderFrames
 from r2rdreamer.geometry import matrix_from_pos_quat, pos_quat_from_matrix
 from r2rdreamer.io.base import DatasetReader, atomic_output
-from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, apply_meta, as_matrix, camera_calibration
+from r2rdreamer.io.metadata import (CameraCalibration, DatasetMeta, apply_meta, as_matrix, camera_calibration,
+                                    frames_size)
 
 HDF5_SUFFIXES = (".hdf5", ".h5", ".he5")
 _DEMO_RE = re.compile(r"^demo_(\d+)$")
@@ -118,7 +119,9 @@ class RobomimicReader(DatasetReader):
 
     def _camera(self, obs: h5py.Group, name: str, info: dict[str, Any]) -> CameraStream:
         cal = self.meta.cameras.get(name, CameraCalibration())
-        K = as_matrix(info["intrinsics"], (3, 3), f"camera_info.{name}.intrinsics") if "intrinsics" in info else cal.K
+        rgb = _h5_frames(obs[f"{name}_image"])
+        K = as_matrix(info["intrinsics"], (3, 3), f"camera_info.{name}.intrinsics") if "intrinsics" in info \
+            else cal.for_stream(frames_size(rgb), f"cameras.{name}")
         T = as_matrix(info["extrinsics"], (4, 4), f"camera_info.{name}.extrinsics") if "extrinsics" in info else cal.T_world_cam
         if f"{name}_T_world_cam" in obs:
             T = _read(obs[f"{name}_T_world_cam"])
@@ -126,7 +129,7 @@ class RobomimicReader(DatasetReader):
         masks = obs.get(f"{name}_segmentation_instance")
         return CameraStream(
             name=name,
-            rgb=_h5_frames(obs[f"{name}_image"]),
+            rgb=rgb,
             K=K,
             T_world_cam=T,
             depth=_h5_frames(depth) if depth is not None else None,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.perception.base import ObjectPrompt, Segmenter, SegmentFrame, Session
 
 BACKENDS = ("flow", "given", "sam2")

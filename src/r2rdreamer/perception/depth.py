@@ -23,7 +23,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.device import pick_device
 
 SPACES = ("depth", "disparity")
 MIN_ROBOT_PIXELS = 50
@@ -132,7 +133,6 @@ class DepthEstimator:
     ``AutoImageProcessor``: Depth Anything, DPT, ...); ``device`` ``auto`` = CUDA when present."""
 
     def __init__(self, model_dir: Path, device: str = "auto") -> None:
-        import torch
         from transformers import AutoImageProcessor, AutoModelForDepthEstimation
 
         model_dir = Path(model_dir)
@@ -144,7 +144,7 @@ class DepthEstimator:
             self.model = AutoModelForDepthEstimation.from_pretrained(model_dir).eval()
         except (OSError, ValueError) as err:
             raise InputError(f"cannot load the depth model: {str(err).splitlines()[0][:200]}", str(model_dir)) from None
-        self.device = ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+        self.device = pick_device(device)
         self.model.to(self.device)
 
     def __call__(self, rgb: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.perception.base import ObjectPrompt, Segmenter, SegmentFrame, Session
 
 

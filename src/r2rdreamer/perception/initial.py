@@ -4,7 +4,10 @@
 - a box runs OpenCV's GrabCut inside it (points, if any, are fixed as object / not object);
 - points alone first grow a region from the positive points over pixels continuous in depth
   (when there is depth) and close in colour, never past a negative point's colour cluster;
-  GrabCut then runs in that region's box, widened by half its size.
+  GrabCut then runs in that region's box, widened by half its size (where GrabCut cannot
+  run, around a patch of one colour, the grown region is the mask).
+
+A box GrabCut cannot run in is refused (exit 2) rather than taken as the mask.
 
 The connected part holding the positive points (or the largest part) is kept.
 """
@@ -14,7 +17,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.perception.base import ObjectPrompt
 
 GRABCUT_ITERATIONS = 5
@@ -29,9 +32,14 @@ def prompt_mask(prompt: ObjectPrompt, rgb: np.ndarray, depth: np.ndarray | None,
         mask = prompt.mask.astype(bool)
     elif prompt.box is not None:
         mask = _grabcut(prompt, rgb)
+        if mask is None:
+            raise InputError("GrabCut cannot separate the object from its background inside the box (the box is one "
+                             "colour); add positive and negative points, or give a mask", where)
     else:
         seeded = _seeded(prompt, rgb, depth)
         mask = _grabcut(prompt, rgb, _widened_box(seeded, rgb.shape[:2]))
+        if mask is None:  # one colour around the points: the grown region is the segmentation
+            mask = seeded
     mask = _keep_prompted_part(mask, prompt)
     if not mask.any():
         raise InputError("the prompt selects no pixels (move the points onto the object or widen the box)", where)
@@ -55,7 +63,9 @@ def _widened_box(mask: np.ndarray, shape: tuple[int, int], grow: float = 0.5, mi
 
 
 def _grabcut(prompt: ObjectPrompt, rgb: np.ndarray, box: tuple[float, float, float, float] | None = None
-             ) -> np.ndarray:
+             ) -> np.ndarray | None:
+    """GrabCut's object pixels inside ``box`` (default the prompt's), or None where it cannot
+    run (a box of one colour leaves no background model to fit)."""
     h, w = rgb.shape[:2]
     x0, y0, x1, y1 = (int(round(v)) for v in (box or prompt.box))
     gc = np.full((h, w), cv2.GC_BGD, np.uint8)
@@ -69,8 +79,8 @@ def _grabcut(prompt: ObjectPrompt, rgb: np.ndarray, box: tuple[float, float, flo
     bgr = np.ascontiguousarray(rgb[..., ::-1])
     try:
         cv2.grabCut(bgr, gc, None, bgd, fgd, GRABCUT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
-    except cv2.error:  # a box of one colour: no background model to fit
-        return gc == cv2.GC_PR_FGD
+    except cv2.error:
+        return None
     return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
 
 

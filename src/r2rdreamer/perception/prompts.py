@@ -29,7 +29,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.perception.base import ObjectPrompt
 

@@ -22,8 +22,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from r2rdreamer.errors import InputError
-from r2rdreamer.frames import Frames
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.device import pick_device
+from r2rdreamer.core.frames import Frames
 from r2rdreamer.perception.base import Segmenter, SegmentFrame, Session
 
 IMG_MEAN = np.array([0.485, 0.456, 0.406], np.float32)  # SAM2's input normalisation
@@ -89,7 +90,7 @@ class Sam2Segmenter(Segmenter):
             import torch
             from sam2.build_sam import build_sam2_video_predictor
 
-            device = ("cuda" if torch.cuda.is_available() else "cpu") if self.device == "auto" else self.device
+            device = pick_device(self.device)
             try:
                 self._predictor = build_sam2_video_predictor(self.config, str(self.checkpoint) if self.checkpoint
                                                              else None, device=device,

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError
-from r2rdreamer.frames import Frames
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.frames import Frames
 
 ROBOT_DEPTH_TOL_M = 0.02  # measured depth this close to the posed model is the robot
 ROBOT_MARGIN = 1 / 320  # the silhouette's widening where nothing is in front of the arm (of the width: 2 px at 640)

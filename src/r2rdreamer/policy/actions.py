@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec, RotationFormat
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.actions import ActionSpec, RotationFormat
+from r2rdreamer.core.errors import InputError
 
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)  # the q01..q99 stats lerobot's quantile normalisers read
 

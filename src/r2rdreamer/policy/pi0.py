@@ -20,7 +20,7 @@ import functools
 from collections.abc import Iterator
 from typing import Any
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 HUB_TOKENIZER = "google/paligemma-3b-pt-224"
 PI0_SETTINGS: dict[str, Any] = dict(paligemma_variant="gemma_2b", action_expert_variant="gemma_300m",

@@ -17,11 +17,11 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.video import write_video
 
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
@@ -77,7 +77,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     configuration (``trials`` of them, default 10): the memorisation check a working loop of
     observation, action decoding and control passes with one demo."""
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
-    from r2rdreamer.actions import ActionSpec
+    from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import TASKS, make_task
     from r2rdreamer.sim.world import DEFAULT_CAMERAS
@@ -110,7 +110,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
             torch.manual_seed(seed + i)
             results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
             if frames:
-                _video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
+                write_video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
         stage_names = list(env.stages())  # the names, in the task's order, do not depend on the state
     finally:
         env.close()
@@ -169,12 +169,3 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
                 return trial(True, "solved", step + 1)
     ok, reason = env.success()
     return trial(ok, reason, limit)
-
-
-def _video(path: Path, frames: list[np.ndarray], fps: float) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    h, w = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
-    for f in frames:
-        writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-    writer.release()

@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from r2rdreamer.errors import InputError
-from r2rdreamer.plots import loss_plot
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.device import pick_device
+from r2rdreamer.utils.plots import loss_plot
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, read_actions
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.models import build_policy, delta_timestamps
@@ -67,7 +68,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
         raise InputError("already exists", str(out))
     meta, key, inputs, outputs = _features(dataset, config.camera)
     first = open_dataset(dataset).episode(0)
-    device = ("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device
+    device = pick_device(config.device)
     image_hw = tuple(inputs[key].shape[1:])
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
@@ -104,8 +105,10 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
-    sim = first.provenance.extra.get("sim") or {}
-    task = sim.get("task")
+    from r2rdreamer.sim.provenance import has_sim_block, start_state
+
+    start = start_state(first) if has_sim_block(first.provenance.extra) else None
+    task = start.task if start else None
     lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
     tail = np.mean(losses[-max(1, len(losses) // 10):]) if losses else float("nan")
     run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key, "image_hw": list(image_hw), "fps": fps,
@@ -115,7 +118,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "episodes": len(lengths), "frames": int(sum(lengths)),
            "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
-           "source_configuration": sim.get("initial_object_poses"),  # the first episode's, for eval --at-source
+           "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
            "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))

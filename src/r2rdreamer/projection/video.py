@@ -17,30 +17,13 @@ import numpy as np
 
 import cv2
 
-from r2rdreamer.geometry.camera import scaled_intrinsics, transform_points
+from r2rdreamer.geometry.camera import TargetCamera, scaled_intrinsics, transform_points
 from r2rdreamer.geometry.zbuffer import Splatted
 from r2rdreamer.projection.occlusion import backside_proxy
 from r2rdreamer.projection.render import (ENVIRONMENT, ControlFrame, EditedObject, ProjectionConfig, RobotPoints,
                                           project_frame, render_environment)
 from r2rdreamer.scene.lift import PointSet
 from r2rdreamer.scene.source import SourceFrame, SourceScene
-
-
-@dataclass(frozen=True)
-class TargetCamera:
-    """The camera the control video is rendered in: ``K (3, 3)``, ``T_world_cam (4, 4)``
-    (OpenCV axes) and ``size = (width, height)`` in pixels."""
-
-    K: np.ndarray
-    T_world_cam: np.ndarray
-    size: tuple[int, int]
-
-    def resized(self, size: tuple[int, int] | None) -> "TargetCamera":
-        """The same view at ``size = (width, height)`` px (the intrinsics scaled; None: unchanged).
-        Rendering at the output size directly costs what the output has, not what the source has."""
-        if size is None or tuple(size) == tuple(self.size):
-            return self
-        return TargetCamera(scaled_intrinsics(self.K, self.size, size), self.T_world_cam, (int(size[0]), int(size[1])))
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 BUILDER_VERSION = "3"
 VISUAL_FACE_FRACTION = 0.2  # decimated visuals: ~27k triangles for the whole arm, 3x faster to render

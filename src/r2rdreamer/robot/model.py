@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 if TYPE_CHECKING:
-    from r2rdreamer.episode import RobotDescription
+    from r2rdreamer.core.episode import RobotDescription
 
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 
@@ -78,7 +78,7 @@ class RobotModel:
             raise InputError("robot URDF not found", str(self.urdf))
         try:
             self.model = pin.buildModelFromUrdf(str(self.urdf))
-        except Exception as err:  # pinocchio raises ValueError/RuntimeError for bad URDFs
+        except (ValueError, RuntimeError) as err:  # what pinocchio raises for a bad URDF
             raise InputError(f"cannot load URDF: {err}", str(self.urdf)) from None
         self.data = self.model.createData()
         self.base_frame = self._frame(base_link)

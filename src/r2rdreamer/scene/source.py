@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.robot.appearance import RobotAppearance
 from r2rdreamer.robot.model import PosedSurface, RobotModel
 from r2rdreamer.scene.cache import ObjectCache

@@ -65,14 +65,15 @@ def coverage(evaluation: Iterable[Placement], placements: Iterable[Placement], y
 
 
 def dataset_placements(path: Path) -> list[dict[str, np.ndarray]]:
-    """The initial object poses of every episode of a dataset with simulator provenance."""
+    """The initial object poses of every episode of a dataset with simulator provenance
+    (an augmented episode's with its edit applied, ``sim.provenance.start_state``)."""
     from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.provenance import has_sim_block, start_state
 
     reader = open_dataset(Path(path))
     out = []
     for i in range(len(reader)):
-        block = reader.episode(i).provenance.extra.get("sim", {})
-        poses = block.get("initial_object_poses")
-        if poses:
-            out.append({k: np.asarray(v, dtype=np.float64) for k, v in poses.items()})
+        ep = reader.episode(i)
+        if has_sim_block(ep.provenance.extra):
+            out.append(start_state(ep).poses)
     return out

@@ -9,14 +9,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, RobotDescription, RobotStream
 from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PANDA_EE_LINK, panda_urdf
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.expert import densify
-from r2rdreamer.framestore import FrameStore
+from r2rdreamer.core.framestore import FrameStore
 from r2rdreamer.sim.noise import DepthNoise
-from r2rdreamer.sim.tasks.base import Task
+from r2rdreamer.sim.provenance import sim_provenance
 from r2rdreamer.sim.world import HOME_Q
 
 HOLD_STEPS = 5  # commands repeated after the script ends, so the scene settles before the check
@@ -34,14 +34,6 @@ class Recording:
 
 def robot_description() -> RobotDescription:
     return RobotDescription("panda", str(panda_urdf()), PANDA_BASE_LINK, PANDA_EE_LINK, PANDA_ARM_JOINTS)
-
-
-def sim_provenance(task: Task, poses: dict[str, np.ndarray], q_start: np.ndarray, seed: int | None,
-                   attempt: int | None = None, source_episode: str | None = None) -> Provenance:
-    """Provenance with the judge's block: task, initial object poses and robot start."""
-    extra = {"sim": {"task": task.name, "q_start": np.asarray(q_start).tolist(), "attempt": attempt,
-                     "initial_object_poses": {k: np.asarray(v).tolist() for k, v in poses.items()}}}
-    return Provenance(source="r2rdreamer.sim", source_episode=source_episode, seed=seed, extra=extra)
 
 
 def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, store: FrameStore | None,
@@ -89,7 +81,7 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
         episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,
         robot=RobotStream(robot_description(), q, ee, grip), actions=spec.encode(commands, grippers), action_spec=spec,
         object_names={o.label: o.name for o in task.objects},
-        provenance=sim_provenance(task, poses, q_start, seed, attempt),
+        provenance=sim_provenance(task.name, poses, q_start, seed, attempt),
     )
     return Recording(episode, ok, reason, store)
 

@@ -7,13 +7,14 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.episode import CameraStream, Episode, RobotStream
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import CameraStream, Episode, RobotStream
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.sim.env import TabletopEnv
-from r2rdreamer.framestore import FrameStore
+from r2rdreamer.sim.provenance import StartState, start_state
+from r2rdreamer.core.framestore import FrameStore
 from r2rdreamer.sim.record import run_episode
 from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import HOME_Q, CameraSpec
+from r2rdreamer.sim.world import CameraSpec
 
 
 @dataclass
@@ -30,17 +31,13 @@ class ReplayResult:
                 "ik_failures": self.ik_failures, "stages": list(self.stages)}
 
 
-def sim_block(episode: Episode) -> dict[str, Any]:
-    """The simulator provenance an episode needs to be replayed."""
-    block = episode.provenance.extra.get("sim")
-    if not isinstance(block, dict) or "initial_object_poses" not in block or "task" not in block:
-        raise InputError("has no simulator provenance (task and initial object poses); only datasets recorded "
-                         "with `r2rdreamer sim record`, or augmented from one, can be replayed",
-                         f"episode {episode.episode_id}")
+def check_replayable(episode: Episode) -> StartState:
+    """The start of an episode the judge can replay (simulator provenance, absolute EE-pose actions)."""
+    start = start_state(episode)
     if episode.action_spec.kind != "ee_pose_absolute":
         raise InputError(f"replay needs absolute EE-pose actions, not {episode.action_spec.kind}",
                          f"episode {episode.episode_id}: action_spec")
-    return block
+    return start
 
 
 class Judge:
@@ -64,22 +61,18 @@ class Judge:
 
     def replay(self, episode: Episode, render: bool = False) -> tuple[ReplayResult, Episode | None, FrameStore | None]:
         """Run ``episode``'s actions; with ``render`` also return the ground-truth frames as an episode."""
-        block = sim_block(episode)
+        start = check_replayable(episode)
         if render and any(not c.has_calibration or not c.is_static for c in episode.cameras.values()):
             raise InputError("rendering ground truth needs static, calibrated cameras", f"episode {episode.episode_id}")
-        env = self.env(block["task"], episode if render else None)
-        poses = {k: np.asarray(v, dtype=np.float64) for k, v in block["initial_object_poses"].items()}
+        env = self.env(start.task, episode if render else None)
+        poses, q_start = start.poses, start.q_start
         missing = [o.name for o in env.task.objects if o.name not in poses]
         if missing:
             raise InputError(f"no initial pose for object {missing[0]!r}", f"episode {episode.episode_id}: provenance")
-        q_start = np.asarray(block["q_start"], dtype=np.float64) if block.get("q_start") is not None else HOME_Q
-        if q_start.shape != HOME_Q.shape:
-            raise InputError(f"q_start has {q_start.size} joints, the Panda has {HOME_Q.size}",
-                             f"episode {episode.episode_id}: provenance")
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
         q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store)
-        result = ReplayResult(episode.episode_id, block["task"], ok, reason, ik_failures, stages)
+        result = ReplayResult(episode.episode_id, start.task, ok, reason, ik_failures, stages)
         truth = None
         if store is not None:
             cameras = {n: CameraStream(n, store.frames(n, "rgb"), c.K, c.T_world_cam, store.frames(n, "depth"),

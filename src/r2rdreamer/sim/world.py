@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.camera import intrinsics_from_fovy, look_at
 from r2rdreamer.robot.descriptions import (
     PANDA_ARM_JOINTS,

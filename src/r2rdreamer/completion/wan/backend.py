@@ -18,14 +18,11 @@ import numpy as np
 import torch
 
 from r2rdreamer.completion.base import Completion, CompletionContext, background_fill, compose
-from r2rdreamer.completion.wan.checkpoint import CompletionModel, load
+from r2rdreamer.completion.wan.checkpoint import load
+from r2rdreamer.completion.wan.model import CompletionModel
 from r2rdreamer.completion.wan.sample import ChunkedSampler, SamplerConfig
 from r2rdreamer.projection.render import ControlFrame
-
-
-def pick_device(device: str = "auto") -> str:
-    """``auto``: CUDA when present, else CPU."""
-    return ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+from r2rdreamer.utils.device import pick_device
 
 
 class WanCompletion(Completion):
@@ -43,8 +40,8 @@ class WanCompletion(Completion):
 
     def __init__(self, checkpoint: Path | CompletionModel, sampler: SamplerConfig = SamplerConfig(),
                  chunk: int | None = None, feather: int = 2, device: str = "auto", background: bool = True) -> None:
-        self.cm = load(Path(checkpoint)) if not isinstance(checkpoint, CompletionModel) else checkpoint
-        self.device = pick_device(device)
+        self.device = pick_device(device, "completion.wan.device")
+        self.cm = load(Path(checkpoint), self.device) if not isinstance(checkpoint, CompletionModel) else checkpoint
         self.cm.to(self.device).modules().eval()
         self.sampler, self.feather, self.background = sampler, feather, background
         self.chunk = chunk or self.cm.preset.frames

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,32 +22,12 @@ import torch
 from torch import nn
 
 from r2rdreamer.completion.wan.latents import PixelCodec, WanVAECodec
-from r2rdreamer.completion.wan.model import PRESETS, ControlledWan, HashedPrompt, WanPreset, build_transformer
-from r2rdreamer.errors import InputError
+from r2rdreamer.completion.wan.model import PRESETS, CompletionModel, ControlledWan, HashedPrompt, WanPreset, build_transformer
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.device import default_dtype
 
 META = "checkpoint.json"
 WEIGHTS = "weights.safetensors"
-
-
-@dataclass
-class CompletionModel:
-    """Everything inference and training need: the model, the codec, the prompt encoder."""
-
-    preset: WanPreset
-    model: ControlledWan
-    codec: nn.Module
-    prompt: nn.Module
-    step: int = 0
-    base: Path | None = None  # the pretrained folder this model was loaded from
-    lora: dict[str, Any] | None = None  # ``lora.add_lora``'s settings when adapters are in
-    trainable: str = "full"  # what training changes: full | control | lora
-
-    def modules(self) -> nn.ModuleDict:
-        return nn.ModuleDict({"model": self.model, "codec": self.codec, "prompt": self.prompt})
-
-    def to(self, device: str | torch.device) -> "CompletionModel":
-        self.modules().to(device)
-        return self
 
 
 def build(preset_name: str, seed: int = 0, overrides: dict[str, Any] | None = None) -> CompletionModel:
@@ -103,7 +82,30 @@ def _saved(cm: CompletionModel, key: str) -> bool:
     return "patch_embedding" in key or "lora_" in key
 
 
-def load(path: Path) -> CompletionModel:
+def check(path: Path) -> None:
+    """Refuse (exit 2, naming the file) a folder ``load`` would refuse, reading only its small
+    files: what ``augment`` checks before anything is written, without loading the weights."""
+    from r2rdreamer.completion.wan.pretrained import is_pretrained_dir
+
+    path = Path(path)
+    if is_pretrained_dir(path):
+        return
+    if not (path / META).is_file() or not (path / WEIGHTS).is_file():
+        raise InputError(f"not a completion checkpoint (needs {META} and {WEIGHTS}) nor a diffusers-format Wan "
+                         f"folder (transformer/, vae/, text_encoder/, tokenizer/)", str(path))
+    try:
+        meta = json.loads((path / META).read_text())
+    except json.JSONDecodeError as err:
+        raise InputError(f"is not valid JSON ({err.msg}, line {err.lineno})", str(path / META)) from None
+    if meta.get("base"):
+        if not is_pretrained_dir(Path(meta["base"])):
+            raise InputError(f"this fine-tune's pretrained base {meta['base']} is not there (move it back or edit "
+                             f"'base')", str(path / META))
+    elif meta.get("preset", "") not in PRESETS:
+        raise InputError(f"unknown preset {meta.get('preset')!r}", str(path / META))
+
+
+def load(path: Path, device: str = "cpu") -> CompletionModel:
     """A checkpoint folder written by ``save``, or a diffusers-format Wan folder (its DiT with a
     zero-initialised control branch); exit-2 errors name what is missing."""
     from safetensors.torch import load_file
@@ -112,7 +114,7 @@ def load(path: Path) -> CompletionModel:
 
     path = Path(path)
     if is_pretrained_dir(path):
-        return load_pretrained(path)
+        return load_pretrained(path, default_dtype(device))
     if not (path / META).is_file() or not (path / WEIGHTS).is_file():
         raise InputError(f"not a completion checkpoint (needs {META} and {WEIGHTS}) nor a diffusers-format Wan "
                          f"folder (transformer/, vae/, text_encoder/, tokenizer/)", str(path))
@@ -121,7 +123,7 @@ def load(path: Path) -> CompletionModel:
         if not is_pretrained_dir(Path(meta["base"])):
             raise InputError(f"this fine-tune's pretrained base {meta['base']} is not there (move it back or edit "
                              f"'base')", str(path / META))
-        cm = load_pretrained(Path(meta["base"]))
+        cm = load_pretrained(Path(meta["base"]), default_dtype(device))
         where = str(path / META)
     else:
         cm, where = _build_from_meta(meta, path), ""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -179,3 +180,24 @@ def build_transformer(preset: WanPreset, latent_channels: int):
     cfg["in_channels"] = 2 * latent_channels + int(preset.mask_channel)
     cfg["out_channels"] = latent_channels
     return WanTransformer3DModel(**cfg)
+
+
+@dataclass
+class CompletionModel:
+    """Everything inference and training need: the model, the codec, the prompt encoder."""
+
+    preset: WanPreset
+    model: ControlledWan
+    codec: nn.Module
+    prompt: nn.Module
+    step: int = 0
+    base: Path | None = None  # the pretrained folder this model was loaded from
+    lora: dict[str, Any] | None = None  # ``lora.add_lora``'s settings when adapters are in
+    trainable: str = "full"  # what training changes: full | control | lora
+
+    def modules(self) -> nn.ModuleDict:
+        return nn.ModuleDict({"model": self.model, "codec": self.codec, "prompt": self.prompt})
+
+    def to(self, device: str | torch.device) -> "CompletionModel":
+        self.modules().to(device)
+        return self

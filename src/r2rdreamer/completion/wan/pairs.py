@@ -30,6 +30,7 @@ from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.projection.occlusion import backside_proxy, camvis, external_occlusion_ring, self_occlusion_holes
 from r2rdreamer.projection.render import ProjectionConfig
 from r2rdreamer.scene.source import SourceScene
+from r2rdreamer.utils.video import write_video
 
 
 @dataclass(frozen=True)
@@ -150,14 +151,13 @@ def write_pairs(scenes: list[SourceScene], out: Path, num: int, seed: int = 0, c
 
 def _preview(path: Path, pair: dict, fps: float) -> None:
     """target | control (black-filled) side by side."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    t, h, w, _ = pair["target"].shape
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (2 * w, h))
-    for frame, q in zip(pair["target"], pair["holes"]):
-        control = frame.copy()
-        control[q] = 0
-        writer.write(cv2.cvtColor(np.concatenate([frame, control], axis=1), cv2.COLOR_RGB2BGR))
-    writer.release()
+    def rows():
+        for frame, q in zip(pair["target"], pair["holes"]):
+            control = frame.copy()
+            control[q] = 0
+            yield np.concatenate([frame, control], axis=1)
+
+    write_video(path, rows(), fps)
 
 
 def load_pair(root: Path, entry: dict) -> dict:

@@ -23,8 +23,8 @@ import torch
 from torch import nn
 
 from r2rdreamer.completion.wan.latents import WanVAECodec
-from r2rdreamer.completion.wan.model import PRESETS, ControlledWan, expand_patch_embedding
-from r2rdreamer.errors import InputError
+from r2rdreamer.completion.wan.model import PRESETS, CompletionModel, ControlledWan, expand_patch_embedding
+from r2rdreamer.core.errors import InputError
 
 PARTS = ("transformer", "vae", "text_encoder", "tokenizer")
 DEFAULT_PRESET = "wan2.2-ti2v-5b"
@@ -71,19 +71,19 @@ def load_pretrained(path: Path, dtype: torch.dtype | None = None, max_tokens: in
 
     Args:
         path: the folder (see the module docstring).
-        dtype: the DiT's and text encoder's dtype (bf16 on CUDA by default, float32 on CPU);
+        dtype: the DiT's and text encoder's dtype (default float32; ``checkpoint.load`` passes bf16
+            for a CUDA device, ``utils.device.default_dtype``);
             the VAE stays float32 as Wan's pipelines keep it.
         max_tokens: the prompt length the text encoder pads to.
     """
     from diffusers import AutoencoderKLWan, WanTransformer3DModel
     from transformers import AutoTokenizer, UMT5EncoderModel
 
-    from r2rdreamer.completion.wan.checkpoint import CompletionModel
 
     path = Path(path).resolve()
     _require_parts(path)
     if dtype is None:
-        dtype = torch.bfloat16 if torch.cuda.is_available() else torch.float32
+        dtype = torch.float32
     vae = AutoencoderKLWan.from_pretrained(path / "vae", torch_dtype=torch.float32)
     codec = WanVAECodec(vae)
     transformer = WanTransformer3DModel.from_pretrained(path / "transformer", torch_dtype=dtype)

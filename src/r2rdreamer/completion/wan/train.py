@@ -21,14 +21,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from r2rdreamer.completion.wan.backend import pick_device
-from r2rdreamer.completion.wan.checkpoint import CompletionModel, build, load, save
+from r2rdreamer.completion.wan.checkpoint import build, load, save
+from r2rdreamer.completion.wan.model import CompletionModel
 from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
 from r2rdreamer.completion.wan.lora import add_lora, lora_parameters
 from r2rdreamer.completion.wan.loss import noised, weighted_flow_matching
 from r2rdreamer.completion.wan.pairs import load_pair
-from r2rdreamer.errors import InputError
-from r2rdreamer.plots import loss_plot
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.device import pick_device
+from r2rdreamer.utils.plots import loss_plot
 
 
 @dataclass(frozen=True)
@@ -108,9 +109,9 @@ def train(config: TrainConfig, log=print) -> CompletionModel:
     state_path, ckpt = out / "train_state.pt", out / "checkpoint"
     resume = state_path.is_file() and ckpt.is_dir()
     if resume:
-        cm = load(ckpt)
+        cm = load(ckpt, device)
     elif config.init:
-        cm = load(Path(config.init))
+        cm = load(Path(config.init), device)
     elif config.preset:
         cm = build(config.preset, config.seed, config.overrides)
     else:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.sim.tasks.base import Task
 from r2rdreamer.sim.tasks.build_bridge import BuildBridge
 from r2rdreamer.sim.tasks.cover_object import CoverObject

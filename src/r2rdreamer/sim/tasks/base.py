@@ -17,6 +17,7 @@ from r2rdreamer.sim.expert import Waypoint
 
 EVALUATION_SEED = 20_260_000  # evaluation configurations are drawn from seeds EVALUATION_SEED + i
 NUM_EVALUATION = 32
+OUTSIDE_SOURCE_TRIES = 100  # draws per object for a held-out pose outside its source region
 PLACEMENTS = ("source", "workspace", "evaluation")
 UPRIGHT_COS = 0.95  # an object stands upright while its z axis is within about 18 degrees of vertical
 
@@ -102,10 +103,13 @@ class Task(ABC):
             poses: dict[str, np.ndarray] = {}
             for obj in self.objects:
                 region = obj.source if placement == "source" else obj.workspace
-                for _ in range(100):
+                for _ in range(OUTSIDE_SOURCE_TRIES):
                     x, y, yaw = region.sample(rng)
                     if placement != "evaluation" or not obj.source.contains(np.array([x, y])):
                         break
+                else:  # a held-out configuration never falls back inside the source region
+                    raise RuntimeError(f"{self.name}: {obj.name}'s workspace left no draw outside its source region "
+                                       f"in {OUTSIDE_SOURCE_TRIES} tries (the task's regions are wrong)")
                 poses[obj.name] = pose(x, y, obj.resting_z, yaw)
             if self._separated(poses) and self.valid(poses):
                 return poses

@@ -19,16 +19,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from r2rdreamer.completion.base import completion_from_config
-from r2rdreamer.parallel import one_thread_per_worker, single_threaded
-from r2rdreamer.config import RunConfig
+from r2rdreamer.completion.registry import completion_from_config
+from r2rdreamer.utils.parallel import one_thread_per_worker, single_threaded
+from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.editing.sampling import PlanFailure, Planner
 from r2rdreamer.editing.source import EditSource
 from r2rdreamer.io import load_calibration, open_dataset
-from r2rdreamer.pipeline import StageTimes, augmented_id, render_plan
-from r2rdreamer.previews import write_preview
+from r2rdreamer.augment.render import StageTimes, augmented_id, render_plan
+from r2rdreamer.augment.previews import write_preview
 from r2rdreamer.robot.model import robot_model
-from r2rdreamer.runs import RunDir
+from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.scene.cache import ObjectCache
 from r2rdreamer.scene.source import SourceScene
 

@@ -10,8 +10,9 @@ import cv2
 import numpy as np
 
 from r2rdreamer.editing.plan import EditPlan
-from r2rdreamer.episode import Episode
-from r2rdreamer.framestore import FrameStore
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.framestore import FrameStore
+from r2rdreamer.utils.video import write_video
 
 PANEL_HEIGHT = 240
 COLORS = [(230, 159, 0), (86, 180, 233), (0, 158, 115), (240, 228, 66), (0, 114, 178), (213, 94, 0), (204, 121, 167)]
@@ -28,25 +29,18 @@ def write_preview(path: Path, source: Episode, camera: str, plan: EditPlan, epis
                   fps: float) -> None:
     """``path`` (mp4): per edited frame, the source frame it shows, the control frame, the
     hole mask and the completed frame, side by side."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     src_rgb = source.cameras[camera].rgb
     out = episode.cameras[camera].rgb
     control, holes = store.frames(f"{camera}_control", "rgb"), store.frames(f"{camera}_holes", "rgb")
-    writer = None
-    tmp = path.with_name(f".{path.name}.partial.mp4")
-    try:
+
+    def rows():
         for t in range(plan.num_frames):
             panels = [_panel(np.asarray(src_rgb[int(plan.source_frames[t])]), PANEL_HEIGHT, "source"),
                       _panel(control[t], PANEL_HEIGHT, "control"), _panel(holes[t], PANEL_HEIGHT, "holes"),
                       _panel(out[t], PANEL_HEIGHT, "completed")]
-            row = np.concatenate(panels, axis=1)
-            if writer is None:
-                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (row.shape[1], row.shape[0]))
-            writer.write(cv2.cvtColor(row, cv2.COLOR_RGB2BGR))
-    finally:
-        if writer is not None:
-            writer.release()
-    tmp.replace(path)
+            yield np.concatenate(panels, axis=1)
+
+    write_video(path, rows(), fps)
 
 
 def placement_map(path: Path, pivots: dict[str, np.ndarray], placements: Iterable[dict[str, np.ndarray]],

@@ -28,8 +28,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.io.base import atomic_output
 from r2rdreamer.io.lerobot_merge import merge_lerobot

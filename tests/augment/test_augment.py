@@ -20,7 +20,7 @@ from r2rdreamer.completion.base import CompletionContext, NoCompletion, compose,
 from r2rdreamer.completion.classical import ClassicalCompletion
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
-from r2rdreamer.runs import RunDir
+from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.sim.replay import Judge
 
 
@@ -253,7 +253,7 @@ def test_score_compares_control_and_completion_with_ground_truth_renders(source,
 
 
 def test_config_dump_loads_back_as_the_defaults(tmp_path, capsys):
-    from r2rdreamer.config import RunConfig, load_run_config
+    from r2rdreamer.augment.config import RunConfig, load_run_config
 
     assert main(["config", "--dump"]) == 0
     text = capsys.readouterr().out

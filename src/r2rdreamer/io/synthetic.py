@@ -14,9 +14,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
-from r2rdreamer.frames import LoaderFrames
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.episode import CameraStream, Episode, Provenance, RobotDescription, RobotStream
+from r2rdreamer.core.frames import LoaderFrames
 from r2rdreamer.geometry.camera import look_at
 
 TABLE_HALF = 0.6  # metres; pixels beyond the table edge have no depth return
@@ -106,7 +106,7 @@ def sample_episode(num_frames: int = 48, size: tuple[int, int] = (160, 120), fps
     return Episode(
         episode_id=episode_id, task="put the red cube on the other side of the blue box", fps=fps,
         cameras={"front": cam}, robot=robot, actions=spec.encode(T_world_ee, grip), action_spec=spec,
-        object_names={1: "red_cube", 2: "blue_box"}, provenance=Provenance(source="r2rdreamer.sample", seed=seed),
+        object_names={1: "red_cube", 2: "blue_box"}, provenance=Provenance(source="r2rdreamer.io.synthetic", seed=seed),
     )
 
 

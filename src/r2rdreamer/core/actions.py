@@ -15,7 +15,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.se3 import matrix_from_rot6d, rot6d_from_matrix
 
 ActionKind = Literal["ee_pose_absolute", "joint_position", "unspecified"]

@@ -5,7 +5,7 @@ complete, one augmented episode at a time.
 plans and renders many, in one process or several): the completed RGB video at the output
 resolution (and, on request, the control video and hole mask as extra camera streams), the edited joints, EE
 poses and gripper, actions in the source's layout, and provenance (the plan, the seed, the
-config hash, the simulator block with edited initial poses when the source has one). Frames
+config hash, the edited start; the source's own provenance blocks travel unchanged). Frames
 go to a disk-backed store, so memory does not grow with episode length or with ``num``.
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,12 +23,12 @@ import numpy as np
 
 from r2rdreamer import __version__
 from r2rdreamer.completion.base import Completion, CompletionContext
-from r2rdreamer.config import RunConfig
+from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.editing.plan import EditPlan
-from r2rdreamer.episode import CameraStream, Episode, Provenance, RobotStream
-from r2rdreamer.errors import InputError
-from r2rdreamer.framestore import FrameStore
-from r2rdreamer.projection.video import ControlVideo
+from r2rdreamer.core.episode import CameraStream, Episode, Provenance, RobotStream
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.framestore import FrameStore
+from r2rdreamer.projection.video import ControlVideo, FrameEdit
 from r2rdreamer.scene.source import SourceScene
 
 
@@ -49,15 +50,28 @@ def _resized(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(image, tuple(size), interpolation=cv2.INTER_AREA)
 
 
-def sim_block(episode: Episode, plan: EditPlan) -> dict[str, Any] | None:
-    """The simulator block of an augmented episode (edited initial poses, robot start), when
-    the source carries one; the judge replays from it."""
-    block = episode.provenance.extra.get("sim")
-    if not isinstance(block, dict) or "initial_object_poses" not in block:
-        return None
-    poses = {k: np.asarray(v, dtype=np.float64) for k, v in block["initial_object_poses"].items()}
-    edited = {k: v.tolist() for k, v in plan.initial_object_poses(poses).items()}
-    return {**block, "initial_object_poses": edited, "q_start": plan.q_start.tolist()}
+def frame_edits(plan: EditPlan) -> Iterator[FrameEdit]:
+    """The projection stage's per-frame edits of a co-edit plan, in order: the adapter from
+    editing's output to projection's input (neither stage imports the other)."""
+    for t, f in enumerate(plan.source_frames):
+        yield FrameEdit(int(f), plan.joint_positions[t], float(plan.gripper_state[t]),
+                        {k: plan.object_transforms[t, j] for j, k in enumerate(plan.object_ids)})
+
+
+def start_record(source: Episode, plan: EditPlan) -> dict[str, Any]:
+    """The edited start of an augmented episode: per object name, the world-frame transform
+    applied on the left to the *originally recorded* initial pose (composed with the source's
+    own edit when the source was itself augmented), and the edited start joints. Consumers that
+    know the original poses (e.g. a simulator's provenance) rebuild the edited ones from it."""
+    prior = ((source.provenance.extra.get("augment") or {}).get("start") or {}).get("object_transforms", {})
+    transforms = {}
+    for j, k in enumerate(plan.object_ids):
+        name = plan.object_names[j]
+        T = plan.initial_transforms[k]
+        if name in prior:
+            T = T @ np.asarray(prior[name], dtype=np.float64)
+        transforms[name] = T.tolist()
+    return {"object_transforms": transforms, "q_start": plan.q_start.tolist()}
 
 
 def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, config: RunConfig,
@@ -86,7 +100,7 @@ def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, conf
 
         def controls():
             nonlocal t0
-            for t, edit in enumerate(plan.frame_edits()):
+            for t, edit in enumerate(frame_edits(plan)):
                 frame = video.frame(edit)
                 t0 = times.add("project", t0)
                 if save:
@@ -103,11 +117,10 @@ def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, conf
         raise
     streams = [cam_name] + (control_streams if config.output.save_control else [])
     cameras = {name: CameraStream(name, store.frames(name, "rgb"), camera.K, camera.T_world_cam) for name in streams}
-    extra: dict[str, Any] = {"augment": {**plan.to_dict(), "config_hash": config.digest(), "tool_version": __version__,
-                                         "completion": completion.name}}
-    block = sim_block(ep, plan)
-    if block is not None:
-        extra["sim"] = block
+    # the source's provenance travels unchanged (e.g. a simulator's block); the edit is ours
+    extra: dict[str, Any] = {k: v for k, v in ep.provenance.extra.items() if k != "augment"}
+    extra["augment"] = {**plan.to_dict(), "start": start_record(ep, plan), "config_hash": config.digest(),
+                        "tool_version": __version__, "completion": completion.name}
     episode = Episode(
         episode_id=episode_id, task=ep.task, fps=ep.fps, cameras=cameras,
         robot=RobotStream(ep.robot.description, plan.joint_positions, plan.states, plan.gripper_state),

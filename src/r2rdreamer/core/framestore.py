@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from r2rdreamer.frames import Frames, LoaderFrames
+from r2rdreamer.core.frames import Frames, LoaderFrames
 
 KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16, ())}
 

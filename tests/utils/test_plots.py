@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 
-from r2rdreamer.plots import success_plot
+from r2rdreamer.utils.plots import success_plot
 
 
 def test_success_plot_draws_every_series_at_its_rates(tmp_path):

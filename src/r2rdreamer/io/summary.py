@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from r2rdreamer.episode import Episode
-from r2rdreamer.errors import InputError, input_context
+from r2rdreamer.core.episode import Episode
+from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io.base import DatasetReader
 
 

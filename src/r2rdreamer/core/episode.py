@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from r2rdreamer import __version__
-from r2rdreamer.actions import ActionSpec
-from r2rdreamer.errors import InputError, input_context
-from r2rdreamer.frames import DepthFrames, Frames
+from r2rdreamer.core.actions import ActionSpec
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.frames import DepthFrames, Frames
 from r2rdreamer.geometry import check_intrinsics, check_transforms
 
 MAX_PLAUSIBLE_DEPTH_M = 20.0  # a median valid depth above this is almost surely millimetres
@@ -234,22 +234,19 @@ class Episode:
         if any(k <= 0 or k > 65535 for k in ids):
             raise InputError("object ids must be in 1..65535 (0 is background)", "object_names")
         object.__setattr__(self, "object_names", ids)
-        with input_context(f"cameras.{next(iter(self.cameras))}.depth"):
-            self._check_depth_units()
+        self._check_depth_units()
 
     @property
     def num_frames(self) -> int:
         return self.robot.num_frames
 
     def _check_depth_units(self) -> None:
-        """Catch millimetre depth passed as metres, from the first frame of the first depth stream."""
-        cam = next((c for c in self.cameras.values() if c.depth is not None), None)
-        if cam is None:
-            return
-        d = cam.depth[0]
-        valid = d[d > 0]
-        if valid.size and float(np.median(valid)) > MAX_PLAUSIBLE_DEPTH_M:
-            raise InputError(
-                f"median depth {float(np.median(valid)):.1f} is implausible for metres "
-                "(depth looks like millimetres; multiply by 0.001)"
-            )
+        """Catch millimetre depth passed as metres, from the first frame of each depth stream."""
+        for cam in self.cameras.values():
+            if cam.depth is None:
+                continue
+            d = cam.depth[0]
+            valid = d[d > 0]
+            if valid.size and float(np.median(valid)) > MAX_PLAUSIBLE_DEPTH_M:
+                raise InputError(f"median depth {float(np.median(valid)):.1f} is implausible for metres (depth looks like "
+                                 "millimetres; multiply by 0.001)", f"cameras.{cam.name}.depth")

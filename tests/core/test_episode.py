@@ -5,9 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from r2rdreamer.episode import CameraStream, RobotStream
-from r2rdreamer.errors import InputError
-from r2rdreamer.frames import ArrayFrames, DepthFrames
+from r2rdreamer.core.episode import CameraStream, RobotStream
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.frames import ArrayFrames, DepthFrames
 from _helpers import make_episode
 
 
@@ -108,3 +108,12 @@ def test_depth_in_millimetres_is_refused(ep):
 def test_object_ids_must_be_positive(ep):
     with pytest.raises(InputError, match="object ids"):
         replace(ep, object_names={0: "table"})
+
+
+def test_millimetre_depth_names_the_camera_it_is_in(ep):
+    """Every depth stream is checked, and the error names the one in millimetres, not the first."""
+    cam = ep.cameras["front"]
+    mm = ArrayFrames(np.stack([cam.depth[t] * 1000.0 for t in range(6)]))
+    wrist = replace(_cam(ep, depth=mm), name="wrist")
+    with pytest.raises(InputError, match=r"^cameras\.wrist\.depth: median depth .* millimetres"):
+        replace(ep, cameras={"front": cam, "wrist": wrist})

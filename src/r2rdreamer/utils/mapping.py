@@ -14,7 +14,7 @@ import types
 import typing
 from typing import Any, TypeVar
 
-from r2rdreamer.errors import InputError
+from r2rdreamer.core.errors import InputError
 
 C = TypeVar("C")
 

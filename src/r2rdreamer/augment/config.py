@@ -10,9 +10,9 @@ from pathlib import Path
 
 import yaml
 
-from r2rdreamer.configs import from_mapping, to_mapping
+from r2rdreamer.utils.mapping import from_mapping, to_mapping
 from r2rdreamer.editing.config import EditConfig
-from r2rdreamer.errors import input_context
+from r2rdreamer.core.errors import input_context
 from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.projection.render import ProjectionConfig
 

@@ -1,0 +1,139 @@
+"""``augment``: the library entry point of the whole pipeline, which the ``augment`` command,
+``demo`` and the benchmarks call.
+
+    from r2rdreamer.augment import augment
+    result = augment("source_dataset", "run_dir", num=200, seed=0, workers=2)
+    result.report["produced"], result.dataset
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from r2rdreamer import __version__
+from r2rdreamer.augment.config import RunConfig
+from r2rdreamer.augment.jobs import JobResult, SourceSpec, run_jobs
+from r2rdreamer.augment.previews import placement_map
+from r2rdreamer.augment.render import augmented_id, check_source
+from r2rdreamer.augment.report import check_produced, run_report
+from r2rdreamer.augment.rundir import RunDir
+from r2rdreamer.completion.registry import check_completion
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.io import DatasetReader, load_calibration, open_dataset
+
+
+@dataclass(frozen=True)
+class AugmentResult:
+    """What a run left in its directory: ``report`` (``augment_report.json``'s content), the
+    ``dataset`` folder, ``previews`` and ``report_path``; ``reused``: the directory already held
+    this run's finished output and nothing was recomputed; ``seconds``: this call's wall time."""
+
+    report: dict[str, Any]
+    root: Path
+    dataset: Path
+    previews: Path
+    report_path: Path
+    reused: bool
+    seconds: float
+
+
+def _open(src: Path, from_format: str | None, calibration: Path | None) -> DatasetReader:
+    return open_dataset(src, from_format, load_calibration(calibration) if calibration else None)
+
+
+def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, config: RunConfig | None = None,
+            completion: str = "classical", workers: int = 1, episodes: Sequence[int] | None = None,
+            from_format: str | None = None, calibration: str | Path | None = None, urdf: str | Path | None = None,
+            prompts: str | Path | None = None, progress: bool = False) -> AugmentResult:
+    """Augment every source episode of ``src`` (or those in ``episodes``) into ``num`` edited
+    demos each, written to the run directory ``out`` (``dataset/``, ``previews/``,
+    ``augment_report.json``; see ``RunDir``).
+
+    Args:
+        config: the run config (default ``RunConfig()``); completion: ``classical``, ``none``
+            or ``wan`` (its checkpoint in ``config.completion.wan.checkpoint``).
+        workers: processes; the output is the same for any number.
+        from_format, calibration: how to read ``src`` (format; a calibration file that
+            overrides the dataset's); urdf: the arm's URDF when the dataset's path is not valid.
+        prompts: segment the source first from this prompts file (the flow tracker).
+        progress: a progress bar on stderr.
+
+    Every bad source episode, bad backend or bad argument is refused before anything is written
+    (``InputError``). An interrupted run is resumed by calling again with the same arguments.
+    """
+    src, out = Path(src), Path(out)
+    config = config or RunConfig()
+    if num < 1:
+        raise InputError("must be at least 1", "--num")
+    if workers < 1:
+        raise InputError("must be at least 1", "--workers")
+    check_completion(completion, config.completion)
+    calibration = Path(calibration) if calibration else None
+    reader = _open(src, from_format, calibration)
+    key_source: dict[str, Any] = {"source": str(src.resolve())}
+    masked = None
+    if prompts is not None:  # the source gets its masks first, next to the run directory
+        from r2rdreamer.perception.dataset import segment_dataset
+
+        prompts = Path(prompts)
+        key_source["prompts"] = hashlib.sha256(prompts.read_bytes()).hexdigest() if prompts.is_file() else ""
+        masked = out.parent / f".{out.name}.source-{key_source['prompts'][:12]}"
+        src = segment_dataset(src, reader, prompts, masked, quiet=not progress)
+        from_format = None
+        reader = _open(src, None, calibration)
+    indices = list(range(len(reader))) if episodes is None else list(episodes)
+    bad = [i for i in indices if not 0 <= i < len(reader)]
+    if bad:
+        raise InputError(f"episode {bad[0]} out of range (the dataset has {len(reader)})", "--episodes")
+    for i in indices:  # every bad source is reported before anything is written
+        check_source(reader.episode(i), config, f"{src}: episode {i}")
+    key = {**key_source, "episodes": indices, "num": num, "seed": seed, "completion": completion,
+           "config": config.digest(), "tool_version": __version__}
+    run = RunDir(out, key, config.output.format)
+    t_start = time.perf_counter()
+
+    def result(report: dict[str, Any], reused: bool) -> AugmentResult:
+        return AugmentResult(report, run.root, run.dataset, run.previews, run.report, reused,
+                             round(time.perf_counter() - t_start, 1))
+
+    if not run.open():
+        report = run.finished_report()
+        check_produced(report, run)
+        return result(report, True)
+    results: list[JobResult] = []
+    with tqdm(total=len(indices) * num, unit="demo", disable=not progress, file=sys.stderr) as bar:
+        attempts = 0
+        for index in indices:
+            ep_id = reader.episode(index).episode_id
+            todo = [i for i in range(num) if run.recorded(augmented_id(ep_id, i)) is None]
+            bar.update(num - len(todo))
+            previews = max(0, config.output.previews - sum(r.episode_id is not None for r in results))
+            spec = SourceSpec(str(src), from_format, str(calibration) if calibration else None, index,
+                              str(urdf) if urdf else None, config, completion, seed, str(out), run.key, previews)
+            with input_context(f"{src}: episode {ep_id}"):
+                for r in run_jobs(spec, todo, workers):
+                    attempts += r.attempts
+                    bar.update(1)
+                    bar.set_postfix(attempts=attempts)
+            # every job of this source: this call's and those an interrupted one finished
+            done = [JobResult.from_dict(run.recorded(augmented_id(ep_id, i))) for i in range(num)]
+            placements = [r.placement for r in done if r.episode_id is not None]
+            if placements:
+                placement_map(run.previews / f"placements_{ep_id}.png", done[0].pivots, placements, done[0].table)
+            results += [dataclasses.replace(r, source=ep_id) for r in done]
+    report = run_report(results, workers, config.output.format, completion, config.digest())
+    run.finish(report["episodes"], report)
+    check_produced(report, run)
+    if masked is not None:
+        shutil.rmtree(masked, ignore_errors=True)  # the masked source is rebuilt from the prompts if asked again
+    return result(report, False)

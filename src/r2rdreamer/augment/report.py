@@ -1,0 +1,52 @@
+"""The run report of ``augment`` (``augment_report.json``): what was requested and produced, the
+candidates drawn, why they were rejected (with advice), seconds per stage, per source."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+from r2rdreamer.augment.jobs import JobResult
+from r2rdreamer.augment.rundir import RunDir
+from r2rdreamer.core.errors import InputError
+from r2rdreamer.editing.diagnose import REASONS, advice
+
+
+def run_report(results: list[JobResult], workers: int, fmt: str, completion: str, config_digest: str) -> dict[str, Any]:
+    """The run summary over every job (``results`` in source, augment-index order)."""
+    seconds, rejections, details, failed = Counter(), Counter(), Counter(), {}
+    per_source: dict[str, dict] = {}
+    for r in results:
+        seconds.update(r.seconds)
+        rejections.update(r.rejections)
+        details.update(r.details)
+        src = per_source.setdefault(r.source, {"requested": 0, "produced": 0, "attempts": 0, "rejections": Counter(),
+                                               "details": Counter()})
+        src["requested"] += 1
+        src["produced"] += r.episode_id is not None
+        src["attempts"] += r.attempts
+        src["rejections"].update(r.rejections)
+        src["details"].update(r.details)
+        if r.episode_id is None:
+            failed.setdefault(r.source, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
+                                                   "rejections": r.rejections})
+    produced = [r.episode_id for r in results if r.episode_id is not None]
+    return {
+        "requested": len(results), "produced": len(produced), "attempts": sum(r.attempts for r in results),
+        "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "advice": advice(details),
+        "per_source": {k: {**v, "rejections": {r: v["rejections"][r] for r in REASONS if v["rejections"][r]},
+                           "details": dict(v["details"].most_common()), "advice": advice(v["details"])}
+                       for k, v in per_source.items()},
+        "failed_plans": failed,
+        "seconds": dict(seconds), "workers": workers, "format": fmt, "completion": completion,
+        "config": config_digest, "episodes": produced,
+    }
+
+
+def check_produced(report: dict[str, Any], run: RunDir) -> None:
+    """A run that produced nothing is refused (exit 2), its report kept for the diagnosis."""
+    if report.get("produced") == 0:
+        counts = ", ".join(f"{k} {v}" for k, v in report.get("rejections", {}).items()) or "none"
+        first = (report.get("advice") or ["widen or loosen editing.sampling"])[0]
+        raise InputError(f"no feasible plan in {report.get('attempts', 0)} candidates (rejections: {counts}); commonest: "
+                         f"{first}; see {run.report}", str(run.root))
