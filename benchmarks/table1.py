@@ -123,7 +123,7 @@ def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
     import numpy as np
     import yaml
 
-    from r2rdreamer.utils.mapping import to_mapping
+    from r2rdreamer.core.mapping import to_mapping
     from r2rdreamer.io import open_dataset
     from r2rdreamer.sim.tasks import make_task
     from r2rdreamer.sim.workspace import workspace_regions

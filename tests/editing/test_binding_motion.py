@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from r2rdreamer.utils.mapping import from_mapping, to_mapping
+from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.editing.binding import bind, rigid_transform
 from r2rdreamer.editing.config import EditConfig, TransformRange
 from r2rdreamer.editing.motion import path_length, retimed_frames, transit

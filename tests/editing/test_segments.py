@@ -5,6 +5,7 @@ import functools
 import numpy as np
 import pytest
 
+from r2rdreamer.editing.config import EditConfig
 from r2rdreamer.editing.segments import (GRASP, MOTION, PLACE, ParseConfig, Segment, format_table,
                                          gripper_events, manual_segments, parse_segments)
 from r2rdreamer.core.errors import InputError
@@ -76,20 +77,27 @@ def test_gripper_events_and_an_empty_grasp():
 
 
 def test_manual_segments_replace_the_parse_and_bad_ones_name_the_field():
+    """A manual parse goes through the config parser (types, unknown and missing keys), then
+    through the frame and object checks; every error names the entry."""
     ids = {"onion": 1, "pot": 2}
-    segs = manual_segments([{"kind": "grasp", "start": 10, "end": 20, "object": "onion"},
-                            {"kind": "place", "start": 30, "end": 40, "targets": ["pot"]}], 50, ids)
+
+    def parsed(spec):
+        return EditConfig.from_dict({"segments": spec}).segments
+
+    segs = manual_segments(parsed([{"kind": "grasp", "start": 10, "end": 20, "object": "onion"},
+                                   {"kind": "place", "start": 30, "end": 40, "targets": ["pot"]}]), 50, ids)
     assert segs == [Segment(MOTION, 0, 10), Segment(GRASP, 10, 20, 15, 1), Segment(MOTION, 20, 30, held=1),
                     Segment(PLACE, 30, 40, 35, 1, (2,), 1), Segment(MOTION, 40, 50)]
     bad = [
-        ([{"kind": "push", "start": 0, "end": 5}], r"editing.segments\[0\]: kind must be 'grasp' or 'place'"),
+        ([{"kind": "push", "start": 0, "end": 5}], r"editing.segments\[0\].kind: must be one of 'grasp', 'place'"),
         ([{"kind": "grasp", "start": 0, "end": 60}], r"editing.segments\[0\]: needs 0 <= start <= event < end <= 50"),
         ([{"kind": "grasp", "start": 0, "end": 5, "object": "cup"}], r"editing.segments\[0\].object: no object named 'cup'"),
-        ([{"kind": "grasp", "start": 0}], r"editing.segments\[0\]: needs integer start and end"),
+        ([{"kind": "grasp", "start": 0}], r"editing.segments\[0\]: missing required key 'end'"),
+        ([{"kind": "grasp", "start": 0.5, "end": 9}], r"editing.segments\[0\].start: must be a number \(integer\)"),
         ([{"kind": "grasp", "start": 0, "end": 9}, {"kind": "place", "start": 5, "end": 12}],
          r"editing.segments\[1\]: starts at 5, before the previous skill ends \(9\)"),
-        ([{"kind": "grasp", "start": 0, "end": 5, "obj": "pot"}], r"editing.segments\[0\]: unknown keys \['obj'\]"),
+        ([{"kind": "grasp", "start": 0, "end": 5, "obj": "pot"}], r"editing.segments\[0\]: unknown key 'obj'"),
     ]
     for spec, message in bad:
         with pytest.raises(InputError, match=message):
-            manual_segments(spec, 50, ids)
+            manual_segments(parsed(spec), 50, ids)

@@ -82,8 +82,8 @@ def test_prompts_file_errors_name_the_entry(tmp_path):
     bad = {
         "a.yaml": ("objects: [{box: [1, 2, 3, 4]}]", "objects\\[0\\]: each prompt needs a 'name'"),
         "b.yaml": ("objects: [{name: a, boxx: [1, 2, 3, 4]}]", "unknown key 'boxx'"),
-        "c.yaml": ("objects: [{name: a, box: [1, 2, 3]}]", "box must be"),
-        "d.yaml": ("objects: [{name: a, points: [[1, x]]}]", "points are"),
+        "c.yaml": ("objects: [{name: a, box: [1, 2, 3]}]", "c.yaml: objects\\[0\\].box: must have 4 entries"),
+        "d.yaml": ("objects: [{name: a, points: [[1, x]]}]", "objects\\[0\\].points\\[0\\]\\[1\\]: must be a number"),
         "e.yaml": ("objects: [{name: a, mask: nothere.png}]", "cannot be read"),
         "f.yaml": ("objects: []", "no prompts"),
         "g.yaml": ("objekts: []", "unknown key 'objekts'"),

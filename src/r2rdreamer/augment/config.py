@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from r2rdreamer.utils.mapping import from_mapping, to_mapping
+from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.editing.config import EditConfig
 from r2rdreamer.core.errors import input_context
 from r2rdreamer.io.metadata import load_structured_file

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.commands.options import parse_size
-from r2rdreamer.utils.mapping import from_mapping, to_mapping
+from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io.metadata import load_structured_file
 

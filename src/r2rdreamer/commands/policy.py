@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from r2rdreamer.utils.mapping import from_mapping
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.metadata import load_structured_file
 

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.geometry.se3 import matrix_from_rot6d, rot6d_from_matrix
 
 ActionKind = Literal["ee_pose_absolute", "joint_position", "unspecified"]
@@ -132,21 +133,10 @@ class ActionSpec:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ActionSpec":
+        """From ``to_dict``'s mapping (``names``, when present, must match the layout)."""
         if not isinstance(d, dict):
-            raise InputError("action_spec must be a mapping", "action_spec")
-        known = {"kind", "rotation", "frame", "gripper", "joint_names", "dim", "names"}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"unknown key {unknown[0]!r}", "action_spec")
-        spec = cls(
-            kind=d.get("kind", "ee_pose_absolute"),
-            rotation=d.get("rotation", "axis_angle"),
-            frame=d.get("frame", "world"),
-            gripper=bool(d.get("gripper", True)),
-            joint_names=tuple(d.get("joint_names", ())),
-            dim=d.get("dim"),
-        )
+            raise InputError("must be a mapping", "action_spec")
+        spec = from_mapping(cls, {k: v for k, v in d.items() if k != "names"}, "action_spec")
         if "names" in d and tuple(d["names"]) != spec.names:
             raise InputError(f"names {d['names']} do not match the layout {list(spec.names)}", "action_spec.names")
         return spec
-

@@ -8,7 +8,7 @@ All arrays are validated on construction; errors are ``InputError`` naming the f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ import numpy as np
 from r2rdreamer import __version__
 from r2rdreamer.core.actions import ActionSpec
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.core.frames import DepthFrames, Frames
 from r2rdreamer.geometry import check_intrinsics, check_transforms
 
@@ -116,11 +117,10 @@ class RobotDescription:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RobotDescription":
-        known = {"name", "urdf", "base_link", "ee_link", "joint_names"}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"unknown key {unknown[0]!r}", "robot")
-        return cls(d.get("name"), d.get("urdf"), d.get("base_link"), d.get("ee_link"), tuple(d.get("joint_names") or ()))
+        """From ``to_dict``'s mapping (a null ``joint_names`` is no names)."""
+        if isinstance(d, dict) and d.get("joint_names", ()) is None:
+            d = {k: v for k, v in d.items() if k != "joint_names"}
+        return from_mapping(cls, d, "robot")
 
 
 @dataclass(frozen=True)
@@ -182,9 +182,11 @@ class Provenance:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "Provenance":
-        d = d or {}
-        return cls(d.get("source"), d.get("source_episode"), d.get("seed"),
-                   d.get("tool_version", __version__), dict(d.get("extra") or {}))
+        """From ``to_dict``'s mapping. Keys another version may add are ignored: provenance is
+        a record of the past, not an input to validate."""
+        known = {f.name for f in fields(cls)}
+        d = {k: v for k, v in (d or {}).items() if k in known and v is not None}
+        return from_mapping(cls, d, "provenance")
 
 
 @dataclass(frozen=True)

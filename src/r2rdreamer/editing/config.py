@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from r2rdreamer.utils.mapping import from_mapping
-from r2rdreamer.editing.segments import ParseConfig
+from r2rdreamer.core.mapping import from_mapping
+from r2rdreamer.editing.segments import ParseConfig, SegmentEntry
 
 Interval = tuple[float, float]
 FALLBACK_JOINT_STEP = 0.3  # rad per frame, for joints without a velocity limit
@@ -191,7 +191,7 @@ class EditConfig:
     """
 
     parse: ParseConfig = ParseConfig()
-    segments: tuple[Any, ...] | None = None
+    segments: tuple[SegmentEntry, ...] | None = None
     sampling: SamplingConfig = SamplingConfig()
     motion: MotionConfig = MotionConfig()
     variation: VariationConfig = VariationConfig()

@@ -15,9 +15,9 @@ world-frame metres.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -224,24 +224,28 @@ def held_per_frame(segments: tuple[Segment, ...], num_frames: int) -> tuple[list
     return held, riders
 
 
-def manual_segments(spec: list[Mapping[str, Any]], num_frames: int, object_ids: Mapping[str, int]) -> list[Segment]:
-    """Skills given by a user (config ``editing.segments``): a list of ``{kind: grasp|place,
-    start, end, event, object, targets}`` with objects by name (``targets``: the objects a
-    place puts its object onto, a list; empty = the table); motion segments are added."""
+@dataclass(frozen=True)
+class SegmentEntry:
+    """One skill of a manual parse (config ``editing.segments``): frames ``start..end-1``, the
+    gripper event at ``event`` (default the middle), the ``object`` by name (a place's default:
+    the object in hand), a place's ``targets`` (objects it puts the object onto; empty = the
+    table)."""
+
+    kind: Literal["grasp", "place"]
+    start: int
+    end: int
+    event: int | None = None
+    object: str | None = None
+    targets: tuple[str, ...] = ()
+
+
+def manual_segments(spec: Sequence[SegmentEntry], num_frames: int, object_ids: Mapping[str, int]) -> list[Segment]:
+    """Skills given by a user (``SegmentEntry`` each, objects by name); motion segments are added."""
     skills, held = [], None
     for i, item in enumerate(spec):
         where = f"editing.segments[{i}]"
-        unknown = set(item) - {"kind", "start", "end", "event", "object", "targets"}
-        if unknown:
-            raise InputError(f"unknown keys {sorted(unknown)}", where)
-        kind = item.get("kind")
-        if kind not in (GRASP, PLACE):
-            raise InputError(f"kind must be 'grasp' or 'place', got {kind!r}", where)
-        try:
-            start, end = int(item["start"]), int(item["end"])
-        except (KeyError, TypeError, ValueError):
-            raise InputError("needs integer start and end frames", where) from None
-        event = int(item.get("event", (start + end) // 2))
+        kind, start, end = item.kind, item.start, item.end
+        event = item.event if item.event is not None else (start + end) // 2
         if not 0 <= start <= event < end <= num_frames:
             raise InputError(f"needs 0 <= start <= event < end <= {num_frames}, got {start}, {event}, {end}", where)
         if skills and start < skills[-1].end:
@@ -252,12 +256,12 @@ def manual_segments(spec: list[Mapping[str, Any]], num_frames: int, object_ids: 
                 raise InputError(f"no object named {name!r} (have {sorted(object_ids)})", field)
             return object_ids[name]
 
-        obj = None if item.get("object") is None else lookup_one(item["object"], f"{where}.object")
+        obj = None if item.object is None else lookup_one(item.object, f"{where}.object")
         if kind == GRASP:
             skills.append(Segment(GRASP, start, end, event, obj, (), None))
             held = obj
         else:
-            targets = tuple(lookup_one(name, f"{where}.targets") for name in item.get("targets", []))
+            targets = tuple(lookup_one(name, f"{where}.targets") for name in item.targets)
             skills.append(Segment(PLACE, start, end, event, obj if obj is not None else held, targets, held))
             held = None
     return _with_motions(skills, num_frames)

@@ -18,6 +18,7 @@ import yaml
 from r2rdreamer.core.actions import ActionSpec
 from r2rdreamer.core.episode import CameraStream, Episode, RobotDescription
 from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.geometry.camera import scaled_intrinsics
 
 
@@ -31,6 +32,33 @@ def as_matrix(value: Any, shape: tuple[int, ...], field_name: str) -> np.ndarray
         want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
         raise InputError(f"must have shape {want}, got {arr.shape}", field_name)
     return arr
+
+
+@dataclass(frozen=True)
+class CameraEntry:
+    """One camera as a metadata file writes it: ``K`` (3x3), ``T_world_cam`` (4x4 or per
+    frame), the LeRobot feature keys of its streams, and the ``width`` / ``height`` (px) ``K``
+    was calibrated at."""
+
+    K: Any = None
+    T_world_cam: Any = None
+    rgb_key: str | None = None
+    depth_key: str | None = None
+    masks_key: str | None = None
+    width: int | None = None
+    height: int | None = None
+
+
+@dataclass(frozen=True)
+class MetaFile:
+    """The keys of a metadata file (sidecar, ``episode.json``, ``--calibration``); robot,
+    action layout and object names are parsed by their own types."""
+
+    cameras: dict[str, CameraEntry] = field(default_factory=dict)
+    robot: Any = None
+    action_spec: Any = None
+    objects: Any = None
+    format_version: int | None = None
 
 
 ASPECT_TOL = 0.01  # relative aspect-ratio difference under which a calibration is a resize of the stream
@@ -58,20 +86,19 @@ class CameraCalibration:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], where: str) -> "CameraCalibration":
-        if not isinstance(d, dict):
-            raise InputError("must be a mapping", where)
-        allowed = {"K", "T_world_cam", "rgb_key", "depth_key", "masks_key", "width", "height"}
-        unknown = sorted(set(d) - allowed)
-        if unknown:
-            raise InputError(f"unknown key {unknown[0]!r}", where)
-        K = as_matrix(d["K"], (3, 3), f"{where}.K") if "K" in d else None
+    def from_dict(cls, d: dict[str, Any] | None, where: str) -> "CameraCalibration":
+        return cls.from_entry(from_mapping(CameraEntry, d, where), where)
+
+    @classmethod
+    def from_entry(cls, entry: CameraEntry, where: str) -> "CameraCalibration":
+        K = as_matrix(entry.K, (3, 3), f"{where}.K") if entry.K is not None else None
         T = None
-        if "T_world_cam" in d:
-            T = np.asarray(d["T_world_cam"], dtype=np.float64)
+        if entry.T_world_cam is not None:
+            T = np.asarray(entry.T_world_cam, dtype=np.float64)
             T = as_matrix(T, (4, 4) if T.ndim == 2 else (-1, 4, 4), f"{where}.T_world_cam")
-        keys = {k[:-4]: str(d[k]) for k in ("rgb_key", "depth_key", "masks_key") if k in d}
-        return cls(K, T, keys, _size(d, where))
+        keys = {k: v for k, v in (("rgb", entry.rgb_key), ("depth", entry.depth_key), ("masks", entry.masks_key))
+                if v is not None}
+        return cls(K, T, keys, _size(entry, where))
 
     def for_stream(self, image_size: tuple[int, int], where: str) -> np.ndarray | None:
         """``K`` for a stream of ``image_size = (width, height)``: as calibrated when the sizes
@@ -112,21 +139,16 @@ class DatasetMeta:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], extra_keys: tuple[str, ...] = ()) -> "DatasetMeta":
+        """From a metadata mapping (``MetaFile``'s keys plus the format's ``extra_keys``, kept verbatim)."""
         if not isinstance(d, dict):
             raise InputError("metadata must be a mapping")
-        allowed = {"cameras", "robot", "action_spec", "objects", "format_version", *extra_keys}
-        unknown = sorted(set(d) - allowed)
-        if unknown:
-            raise InputError(f"unknown key {unknown[0]!r}")
-        cams_raw = d.get("cameras") or {}
-        if not isinstance(cams_raw, dict):
-            raise InputError("must map camera names to calibrations", "cameras")
-        cameras = {str(n): CameraCalibration.from_dict(c or {}, f"cameras.{n}") for n, c in cams_raw.items()}
-        with input_context("robot"):
-            robot = RobotDescription.from_dict(d["robot"]) if d.get("robot") else None
-        spec = ActionSpec.from_dict(d["action_spec"]) if d.get("action_spec") else None
-        objects = parse_object_names(d.get("objects") or {})
         extra = {k: d[k] for k in extra_keys if k in d}
+        entry = from_mapping(MetaFile, {k: v for k, v in d.items() if k not in extra_keys}, "")
+        cameras = {name: CameraCalibration.from_entry(c, f"cameras.{name}") for name, c in entry.cameras.items()}
+        with input_context("robot"):
+            robot = RobotDescription.from_dict(entry.robot) if entry.robot else None
+        spec = ActionSpec.from_dict(entry.action_spec) if entry.action_spec else None
+        objects = parse_object_names(entry.objects or {})
         return cls(cameras, robot, spec, objects, extra)
 
     def merged(self, override: "DatasetMeta | None") -> "DatasetMeta":
@@ -157,19 +179,16 @@ def frames_size(rgb) -> tuple[int, int]:
     return int(w), int(h)
 
 
-def _size(d: dict[str, Any], where: str) -> tuple[int, int] | None:
-    """``(width, height)`` from a calibration mapping, both or neither, positive integers."""
-    if "width" not in d and "height" not in d:
+def _size(entry: CameraEntry, where: str) -> tuple[int, int] | None:
+    """``(width, height)`` of a camera entry: both or neither, positive."""
+    if entry.width is None and entry.height is None:
         return None
-    if "width" not in d or "height" not in d:
-        raise InputError("width and height come together", f"{where}.{'height' if 'width' in d else 'width'}")
-    out = []
-    for key in ("width", "height"):
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+    if entry.width is None or entry.height is None:
+        raise InputError("width and height come together", f"{where}.{'height' if entry.height is None else 'width'}")
+    for key, v in (("width", entry.width), ("height", entry.height)):
+        if v <= 0:
             raise InputError(f"must be a positive integer (pixels), got {v!r}", f"{where}.{key}")
-        out.append(v)
-    return out[0], out[1]
+    return entry.width, entry.height
 
 
 def parse_object_names(raw: Any) -> dict[int, str]:

@@ -29,11 +29,34 @@ from typing import Any
 import cv2
 import numpy as np
 
-from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.perception.base import ObjectPrompt
 
-KEYS = {"name", "id", "frame", "points", "negative", "box", "mask"}
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PromptEntry:
+    """One prompt as the file writes it (pixels of the prompt's frame)."""
+
+    name: str | None = None
+    id: int | None = None
+    frame: int = 0
+    points: tuple[Point, ...] = ()
+    negative: tuple[Point, ...] = ()
+    box: tuple[float, float, float, float] | None = None  # x0, y0, x1, y1
+    mask: str | None = None  # a label image, relative to the prompts file
+
+
+@dataclass(frozen=True)
+class PromptsFileEntry:
+    """The file: ``objects`` for every episode, ``episodes`` for named ones."""
+
+    camera: str | None = None
+    objects: tuple[PromptEntry, ...] | None = None
+    episodes: dict[str, tuple[PromptEntry, ...] | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -53,61 +76,31 @@ class PromptFile:
 def load_prompts(path: Path) -> PromptFile:
     """Parse ``path`` (YAML or JSON); every problem raises ``InputError`` naming the entry."""
     path = Path(path)
-    data = load_structured_file(path)
-    unknown = set(data) - {"camera", "objects", "episodes"}
-    if unknown:
-        raise InputError(f"unknown key {sorted(unknown)[0]!r} (camera, objects, episodes)", str(path))
+    with input_context(path):
+        entry = from_mapping(PromptsFileEntry, load_structured_file(path), "")
     ids: dict[str, int] = {}
-    objects = _entries(data.get("objects") or [], path, "objects", ids)
-    episodes = {}
-    raw_eps = data.get("episodes") or {}
-    if not isinstance(raw_eps, dict):
-        raise InputError("must map episode ids to lists of prompts", f"{path}: episodes")
-    for ep_id, entries in raw_eps.items():
-        episodes[str(ep_id)] = _entries(entries or [], path, f"episodes.{ep_id}", ids)
+    objects = [_prompt(e, path, f"{path}: objects[{k}]", ids) for k, e in enumerate(entry.objects or ())]
+    episodes = {ep_id: [_prompt(e, path, f"{path}: episodes.{ep_id}[{k}]", ids) for k, e in enumerate(items or ())]
+                for ep_id, items in (entry.episodes or {}).items()}
     if not objects and not episodes:
         raise InputError("no prompts: give 'objects' (and/or 'episodes')", str(path))
-    camera = data.get("camera")
-    return PromptFile(path, None if camera is None else str(camera), objects, episodes,
-                      {i: n for n, i in ids.items()})
+    return PromptFile(path, entry.camera, objects, episodes, {i: n for n, i in ids.items()})
 
 
-def _entries(entries: Any, path: Path, field: str, ids: dict[str, int]) -> list[ObjectPrompt]:
-    if not isinstance(entries, list):
-        raise InputError("must be a list of prompts", f"{path}: {field}")
-    return [_prompt(e, path, f"{path}: {field}[{k}]", ids) for k, e in enumerate(entries)]
-
-
-def _prompt(entry: Any, path: Path, where: str, ids: dict[str, int]) -> ObjectPrompt:
-    if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
+def _prompt(entry: PromptEntry, path: Path, where: str, ids: dict[str, int]) -> ObjectPrompt:
+    if entry.name is None:
         raise InputError("each prompt needs a 'name'", where)
-    unknown = set(entry) - KEYS
-    if unknown:
-        raise InputError(f"unknown key {sorted(unknown)[0]!r} ({', '.join(sorted(KEYS))})", where)
-    name = entry["name"]
-    oid = int(entry["id"]) if "id" in entry else ids.get(name, max(ids.values(), default=0) + 1)
+    name = entry.name
+    oid = entry.id if entry.id is not None else ids.get(name, max(ids.values(), default=0) + 1)
     if ids.get(name, oid) != oid or (name not in ids and oid in ids.values()):
         raise InputError(f"object id {oid} for {name!r} clashes with another object's", where)
     ids[name] = oid
-    try:
-        points, labels = _points(entry)
-        box = tuple(float(v) for v in entry["box"]) if "box" in entry else None
-        frame = int(entry.get("frame", 0))
-    except (TypeError, ValueError):
-        raise InputError("points are [[x, y], ...], box is [x0, y0, x1, y1], frame an integer", where) from None
-    if box is not None and len(box) != 4:
-        raise InputError("box must be [x0, y0, x1, y1]", where)
-    mask = _mask(entry["mask"], path, where) if "mask" in entry else None
-    return ObjectPrompt(oid, name, frame, points, labels, box, mask)
-
-
-def _points(entry: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
-    pos = [list(map(float, p)) for p in entry.get("points") or []]
-    neg = [list(map(float, p)) for p in entry.get("negative") or []]
-    if not pos and not neg:
-        return None, None
-    points = np.array(pos + neg, np.float64).reshape(-1, 2)
-    return points, np.array([1] * len(pos) + [0] * len(neg), np.int64)
+    points = labels = None
+    if entry.points or entry.negative:
+        points = np.array(entry.points + entry.negative, np.float64).reshape(-1, 2)
+        labels = np.array([1] * len(entry.points) + [0] * len(entry.negative), np.int64)
+    mask = _mask(entry.mask, path, where) if entry.mask is not None else None
+    return ObjectPrompt(oid, name, entry.frame, points, labels, entry.box, mask)
 
 
 def _mask(value: Any, path: Path, where: str) -> np.ndarray:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from r2rdreamer.utils.mapping import from_mapping, to_mapping
+from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.core.errors import InputError
 
 TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages")

@@ -1,1 +1,1 @@
-"""Helpers with no domain of their own: the typed mapping parser, process-pool helpers, plots."""
+"""Helpers with no domain of their own: process-pool helpers, plots, the device picker, the video writer."""

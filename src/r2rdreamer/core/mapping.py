@@ -3,8 +3,10 @@
 ``from_mapping(cls, data, where)`` builds a (nested, frozen) dataclass from a mapping and
 names the offending field on bad input (``InputError``: unknown key, wrong type, a tuple of
 the wrong length); ``to_mapping(config)`` writes it back, so a dumped config loads unchanged.
-Supported field types: bool, int, float, str, ``X | None``, fixed and variadic tuples,
-``dict[str, X]``, nested dataclasses, and ``Any`` (passed through).
+Supported field types: bool, int, float, str, ``Literal[...]``, ``X | None``, fixed and
+variadic tuples, ``dict[str, X]``, nested dataclasses, and ``Any`` (passed through). It is the
+one parser of the package: run configs, training configs, calibration and metadata files,
+prompts files and manual segment tables all go through it.
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ def from_mapping(cls: type[C], data: Any, where: str) -> C:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise InputError(f"unknown key {unknown[0]!r} (known: {', '.join(sorted(fields))})", where or None)
+    missing = [n for n, f in fields.items() if n not in data and f.default is dataclasses.MISSING
+               and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise InputError(f"missing required key {missing[0]!r}", where or None)
     hints = typing.get_type_hints(cls)
     values = {name: _convert(hints[name], value, f"{where}.{name}" if where else name) for name, value in data.items()}
     try:
@@ -61,6 +67,10 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
             return None
         (inner,) = [a for a in args if a is not type(None)]
         return _convert(inner, value, where)
+    if origin is typing.Literal:
+        if value not in args:
+            raise InputError(f"must be one of {', '.join(map(repr, args))}, got {value!r}", where)
+        return value
     if dataclasses.is_dataclass(tp):
         return from_mapping(tp, value, where)
     if origin is tuple:
