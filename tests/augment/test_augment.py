@@ -88,11 +88,11 @@ def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, mo
     commit = RunDir.commit
     calls = []
 
-    def crash_after_first(self, episode):
+    def crash_after_first(self, episode, control=None):
         if calls:
             raise KeyboardInterrupt
         calls.append(episode.episode_id)
-        commit(self, episode)
+        commit(self, episode, control)
 
     monkeypatch.setattr(RunDir, "commit", crash_after_first)
     args = ["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1", "--quiet"]
@@ -236,6 +236,14 @@ def test_score_compares_control_and_completion_with_ground_truth_renders(source,
     aug = tmp_path / "none"
     assert main(["augment", str(source), "--out", str(aug), "--num", "1", "--seed", "1", "--completion", "none",
                  "--save-control", "--previews", "0", "--quiet"]) == 0
+    # the training dataset holds camera inputs only; the control video and the hole mask are apart,
+    # the mask lossless (labels 0 / 1, no threshold of a decoded video)
+    info = json.loads((aug / "dataset" / "meta" / "info.json").read_text())
+    assert [k for k in info["features"] if info["features"][k]["dtype"] in ("video", "image")] == \
+        ["observation.images.front"]
+    ctl = open_dataset(aug / "control").episode(0).cameras["front"]
+    labels = np.unique(np.concatenate([np.unique(ctl.mask(t)) for t in range(0, ctl.num_frames, 7)]))
+    assert labels.tolist() == [0, 1]
     truth = tmp_path / "truth"
     assert main(["sim", "replay", str(aug / "dataset"), "--render", str(truth), "--out", str(tmp_path / "r.json"),
                  "--quiet"]) == 0

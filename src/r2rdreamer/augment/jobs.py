@@ -117,18 +117,18 @@ class SourceJobs:
         if isinstance(plan, PlanFailure):
             return self._record(ep_id, JobResult(i, None, plan.attempts, plan.rejections, seconds=times.seconds,
                                                  details=plan.details))
-        episode, store = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
-                                     keep_control=i < spec.previews, store_root=self.run.scratch)
+        rendered = render_plan(self.scene, plan, self.completion, spec.config, times, ep_id,
+                               keep_control=i < spec.previews, store_root=self.run.scratch)
         try:
             t0 = time.perf_counter()
-            self.run.commit(episode)
+            self.run.commit(rendered.episode, rendered.control)
             t0 = times.add("write", t0)
             if i < spec.previews:
-                write_preview(self.run.previews / f"{ep_id}.mp4", self.episode, self.scene.camera.name, plan, episode,
-                              store, self.episode.fps)
+                write_preview(self.run.previews / f"{ep_id}.mp4", self.episode, self.scene.camera.name, plan,
+                              rendered.episode, rendered.store, self.episode.fps)
                 times.add("previews", t0)
         finally:
-            store.close()
+            rendered.store.close()
         placement = {plan.object_names[j]: plan.initial_transforms[k].tolist() for j, k in enumerate(plan.object_ids)}
         return self._record(ep_id, JobResult(i, ep_id, plan.attempts, plan.rejections, placement, times.seconds,
                                              details=plan.details))

@@ -11,6 +11,7 @@ import numpy as np
 
 from r2rdreamer.editing.plan import EditPlan
 from r2rdreamer.core.episode import Episode
+from r2rdreamer.augment.render import control_stream
 from r2rdreamer.core.framestore import FrameStore
 from r2rdreamer.utils.video import write_video
 
@@ -31,12 +32,12 @@ def write_preview(path: Path, source: Episode, camera: str, plan: EditPlan, epis
     hole mask and the completed frame, side by side."""
     src_rgb = source.cameras[camera].rgb
     out = episode.cameras[camera].rgb
-    control, holes = store.frames(f"{camera}_control", "rgb"), store.frames(f"{camera}_holes", "rgb")
+    control, holes = store.frames(control_stream(camera), "rgb"), store.frames(control_stream(camera), "masks")
 
     def rows():
         for t in range(plan.num_frames):
             panels = [_panel(np.asarray(src_rgb[int(plan.source_frames[t])]), PANEL_HEIGHT, "source"),
-                      _panel(control[t], PANEL_HEIGHT, "control"), _panel(holes[t], PANEL_HEIGHT, "holes"),
+                      _panel(control[t], PANEL_HEIGHT, "control"), _panel(np.repeat((holes[t] > 0).astype(np.uint8)[..., None] * 255, 3, axis=2), PANEL_HEIGHT, "holes"),
                       _panel(out[t], PANEL_HEIGHT, "completed")]
             yield np.concatenate(panels, axis=1)
 

@@ -11,6 +11,7 @@ go to a disk-backed store, so memory does not grow with episode length or with `
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -74,20 +75,40 @@ def start_record(source: Episode, plan: EditPlan) -> dict[str, Any]:
     return {"object_transforms": transforms, "q_start": plan.q_start.tolist()}
 
 
+@dataclass
+class Rendered:
+    """One rendered plan. ``episode``: the augmented demo; ``control``: with
+    ``output.save_control``, the same demo whose camera shows the control video and whose mask
+    marks the unknown pixels (label ``HOLE``), for ``score`` (None otherwise). Their frames live
+    in ``store``: close it once both are written."""
+
+    episode: Episode
+    control: Episode | None
+    store: FrameStore
+
+
+HOLE = 1  # the control episode's mask label of an unknown pixel (Q plus pixels nothing hit)
+
+
+def control_stream(camera: str) -> str:
+    """The frame-store stream of ``camera``'s control video and hole mask."""
+    return f"{camera}_control"
+
+
 def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, config: RunConfig,
                 times: StageTimes, episode_id: str, keep_control: bool = False,
-                store_root: Path | None = None) -> tuple[Episode, FrameStore]:
-    """The augmented episode of one plan, rendered in the plan's camera at the output size.
-    Its frames live in the returned store (a folder under ``store_root``, default the system's
-    temporary folder): close it once the episode is written. ``keep_control`` keeps the control
-    and hole streams in the store (for previews) even when the episode does not include them."""
+                store_root: Path | None = None) -> Rendered:
+    """The augmented episode of one plan, rendered in the plan's camera at the output size
+    (frames in a store under ``store_root``, default the system's temporary folder).
+    ``keep_control`` keeps the control video and hole mask in the store (for previews) even
+    when no control episode is made."""
     ep = scene.episode
     cam_name = scene.camera.name
     camera = plan.camera.resized(config.output.size)  # rendered at the output size directly
-    control_streams = [f"{cam_name}_control", f"{cam_name}_holes"]
+    ctl = control_stream(cam_name)
     save = config.output.save_control or keep_control
-    store = FrameStore([cam_name] + (control_streams if save else []), plan.num_frames, camera.size, kinds=("rgb",),
-                       root=store_root)
+    store = FrameStore([cam_name] + ([ctl] if save else []), plan.num_frames, camera.size,
+                       kinds={cam_name: ("rgb",), ctl: ("rgb", "masks")}, root=store_root)
     try:
         t0 = time.perf_counter()
         video = ControlVideo(scene, camera, config.projection)
@@ -104,9 +125,8 @@ def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, conf
                 frame = video.frame(edit)
                 t0 = times.add("project", t0)
                 if save:
-                    store.put(t, f"{cam_name}_control", "rgb", frame.rgb)
-                    store.put(t, f"{cam_name}_holes", "rgb", np.repeat((frame.unknown * 255).astype(np.uint8)[..., None],
-                                                                         3, axis=2))
+                    store.put(t, ctl, "rgb", frame.rgb)
+                    store.put(t, ctl, "masks", frame.unknown.astype(np.uint16) * HOLE)
                 yield frame
 
         for t, rgb in enumerate(completion.complete(controls(), context)):
@@ -115,18 +135,22 @@ def render_plan(scene: SourceScene, plan: EditPlan, completion: Completion, conf
     except BaseException:
         store.close()
         raise
-    streams = [cam_name] + (control_streams if config.output.save_control else [])
-    cameras = {name: CameraStream(name, store.frames(name, "rgb"), camera.K, camera.T_world_cam) for name in streams}
     # the source's provenance travels unchanged (e.g. a simulator's block); the edit is ours
     extra: dict[str, Any] = {k: v for k, v in ep.provenance.extra.items() if k != "augment"}
     extra["augment"] = {**plan.to_dict(), "start": start_record(ep, plan), "config_hash": config.digest(),
                         "tool_version": __version__, "completion": completion.name}
     episode = Episode(
-        episode_id=episode_id, task=ep.task, fps=ep.fps, cameras=cameras,
+        episode_id=episode_id, task=ep.task, fps=ep.fps,
+        cameras={cam_name: CameraStream(cam_name, store.frames(cam_name, "rgb"), camera.K, camera.T_world_cam)},
         robot=RobotStream(ep.robot.description, plan.joint_positions, plan.states, plan.gripper_state),
         actions=plan.actions(ep.action_spec), action_spec=ep.action_spec, object_names=dict(ep.object_names),
         provenance=Provenance("r2rdreamer.augment", ep.episode_id, plan.seed, __version__, extra))
-    return episode, store
+    control = None
+    if config.output.save_control:
+        stream = CameraStream(cam_name, store.frames(ctl, "rgb"), camera.K, camera.T_world_cam,
+                              masks=store.frames(ctl, "masks"))
+        control = dataclasses.replace(episode, cameras={cam_name: stream}, object_names={HOLE: "unknown"})
+    return Rendered(episode, control, store)
 
 
 def check_source(episode: Episode, config: RunConfig, where: str) -> None:

@@ -3,6 +3,9 @@
 Layout of ``DIR``::
 
     DIR/dataset/              the augmented dataset (LeRobot by default), written once, at the end
+    DIR/control/              with output.save_control: the same episodes showing the control
+                              video, with the unknown pixels as a lossless mask (``score`` reads
+                              it); apart, so a policy trained on dataset/ sees camera inputs only
     DIR/previews/             <episode>.mp4 side-by-side previews, placements.png
     DIR/augment_report.json   requested / produced / attempts / rejections / seconds per stage
     DIR/.staging/             while running: run.json (what the run is) + one committed file per
@@ -36,6 +39,7 @@ from r2rdreamer.io.lerobot_merge import merge_lerobot
 from r2rdreamer.io.lerobot_writer import write_lerobot
 
 RUN_FILE = "run.json"
+CONTROL_DIR = "control"  # staged control episodes, beside the staged episodes
 
 
 class RunDir:
@@ -47,6 +51,7 @@ class RunDir:
         self.staging = self.root / ".staging"
         self.scratch = self.staging / "scratch"  # per-process caches and frame buffers
         self.dataset = self.root / "dataset"
+        self.control = self.root / "control"
         self.previews = self.root / "previews"
         self.report = self.root / "augment_report.json"
 
@@ -80,10 +85,11 @@ class RunDir:
         """The report of the finished run at ``DIR`` ({} when there is none)."""
         return json.loads(self.report.read_text()) if self.report.is_file() else {}
 
-    def _staged_path(self, episode_id: str) -> Path:
+    def _staged_path(self, episode_id: str, control: bool = False) -> Path:
         # a LeRobot run stages 1-episode LeRobot datasets: encoded by the worker that rendered
         # them, merged at the end without re-encoding
-        return self.staging / (episode_id if self.fmt == "lerobot" else f"{episode_id}.hdf5")
+        root = self.staging / CONTROL_DIR if control else self.staging
+        return root / (episode_id if self.fmt == "lerobot" else f"{episode_id}.hdf5")
 
     def record(self, job_id: str, result: dict[str, Any]) -> None:
         """Record a finished job's result (written whole)."""
@@ -103,30 +109,40 @@ class RunDir:
         if not self.staging.is_dir():
             return []
         names = [p.name for p in self.staging.iterdir() if not p.name.startswith(".")
-                 and p.name not in (RUN_FILE, "jobs", self.scratch.name)]
+                 and p.name not in (RUN_FILE, "jobs", CONTROL_DIR, self.scratch.name)]
         return sorted(n.removesuffix(".hdf5") for n in names)
 
-    def commit(self, episode: Episode) -> None:
-        """Write one augmented episode to staging, whole or not at all (in the worker that made
-        it: the workers already use the cores, so lerobot starts no encoder processes)."""
-        if self.fmt == "lerobot":
-            write_lerobot(iter([episode]), self._staged_path(episode.episode_id), overwrite=True,
-                          parallel_encoding=False)
-        else:
-            write_dataset(iter([episode]), self._staged_path(episode.episode_id), self.fmt, overwrite=True)
+    def commit(self, episode: Episode, control: Episode | None = None) -> None:
+        """Write one augmented episode (and its control episode) to staging, whole or not at
+        all (in the worker that made it: the workers already use the cores, so lerobot starts
+        no encoder processes). The control episode goes first: a staged episode is a done one."""
+        for ep, is_control in ((control, True), (episode, False)):
+            if ep is None:
+                continue
+            path = self._staged_path(ep.episode_id, is_control)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if self.fmt == "lerobot":
+                write_lerobot(iter([ep]), path, overwrite=True, parallel_encoding=False)
+            else:
+                write_dataset(iter([ep]), path, self.fmt, overwrite=True)
 
     def finish(self, episode_ids: list[str], report: dict[str, Any]) -> int:
         """Assemble the dataset from the staged episodes (in order), write the report (its
         ``seconds`` gain ``assemble``), and remove staging."""
         t0 = time.perf_counter()
-        n = 0
-        if episode_ids and self.fmt == "lerobot":
-            n = merge_lerobot([self._staged_path(e) for e in episode_ids], self.dataset, overwrite=True)
-        elif episode_ids:
-            episodes = (open_dataset(self._staged_path(e), "hdf5").episode(0) for e in episode_ids)
-            n = write_dataset(episodes, self.dataset, self.fmt, overwrite=True)
+        with_control = bool(episode_ids) and self._staged_path(episode_ids[0], True).exists()
+        if with_control:
+            self._assemble([self._staged_path(e, True) for e in episode_ids], self.control)
+        n = self._assemble([self._staged_path(e) for e in episode_ids], self.dataset)
         seconds = {**report.get("seconds", {}), "assemble": time.perf_counter() - t0}
         with atomic_output(self.report, overwrite=True) as tmp:
             tmp.write_text(json.dumps({**report, "seconds": seconds, "run": self.key}, indent=1))
         shutil.rmtree(self.staging, ignore_errors=True)
         return n
+
+    def _assemble(self, staged: list[Path], out: Path) -> int:
+        if not staged:
+            return 0
+        if self.fmt == "lerobot":
+            return merge_lerobot(staged, out, overwrite=True)
+        return write_dataset((open_dataset(p, "hdf5").episode(0) for p in staged), out, self.fmt, overwrite=True)

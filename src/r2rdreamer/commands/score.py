@@ -4,8 +4,8 @@ episodes (e.g. ``r2rdreamer sim replay AUG --render TRUTH``).
 Per episode and overall: PSNR / SSIM of the control video against the truth on the pixels it
 knows (projection accuracy), and of the completed video against the truth inside the unknown
 pixels (completion quality) and over the whole frame (what the policy sees; the figure that
-compares settings whose hole masks differ). Needs the augmented dataset written with
-``--save-control``.
+compares settings whose hole masks differ). Needs the run written with ``--save-control``: its
+``control/`` dataset holds the control video and, as a lossless mask, the unknown pixels.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from r2rdreamer.augment.render import HOLE
 from r2rdreamer.completion.metrics import masked_mse, psnr_from_sse, ssim_map
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset
@@ -24,7 +25,7 @@ from r2rdreamer.io.base import atomic_output
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("score", help="PSNR/SSIM of an augmented dataset against ground-truth renders")
-    p.add_argument("dataset", type=Path, help="augmented dataset (written with --save-control)")
+    p.add_argument("dataset", type=Path, help="an augment run directory written with --save-control (or its dataset/)")
     p.add_argument("--truth", type=Path, required=True, help="ground truth of the same episodes")
     p.add_argument("--camera", default=None, help="camera to score (default: the first)")
     p.add_argument("--out", type=Path, required=True, help="report JSON")
@@ -64,29 +65,43 @@ class _Acc:
         return out
 
 
+def _run_paths(path: Path) -> tuple[Path, Path]:
+    """The augmented dataset and its control dataset, from the run directory or its dataset/."""
+    root = path.parent if path.name == "dataset" and (path.parent / "dataset").is_dir() else path
+    dataset, control = root / "dataset", root / "control"
+    if not dataset.exists():
+        raise InputError("is not an augment run directory (no dataset/)", str(path))
+    if not control.exists():
+        raise InputError("has no control/ dataset (the control video and hole mask): augment with --save-control",
+                         str(root))
+    return dataset, control
+
+
 def run_score(args: argparse.Namespace) -> int:
-    aug, truth = open_dataset(args.dataset), open_dataset(args.truth)
+    dataset, control_path = _run_paths(args.dataset)
+    aug, controls, truth = open_dataset(dataset), open_dataset(control_path), open_dataset(args.truth)
     truths = {truth.episode(i).episode_id: i for i in range(len(truth))}
+    if len(controls) != len(aug):
+        raise InputError(f"holds {len(controls)} episodes, the dataset {len(aug)}", str(control_path))
     total, rows = _Acc(), []
     for i in range(len(aug)):
-        ep = aug.episode(i)
+        ep, ctl = aug.episode(i), controls.episode(i)
         cam = args.camera or next(iter(ep.cameras))
-        control, holes = f"{cam}_control", f"{cam}_holes"
-        if control not in ep.cameras or holes not in ep.cameras:
-            raise InputError(f"has no {control} / {holes} streams: augment with --save-control",
-                             f"{args.dataset}: episode {ep.episode_id}")
+        if ctl.episode_id != ep.episode_id or cam not in ctl.cameras or ctl.cameras[cam].masks is None:
+            raise InputError(f"episode {i} is not {ep.episode_id}'s control video with its hole mask",
+                             str(control_path))
         if ep.episode_id not in truths:
             raise InputError(f"no episode {ep.episode_id!r} in the ground truth", str(args.truth))
         gt = truth.episode(truths[ep.episode_id])
         if cam not in gt.cameras or gt.cameras[cam].num_frames != ep.num_frames:
             raise InputError(f"camera {cam!r} missing or of another length", f"{args.truth}: episode {ep.episode_id}")
         acc = _Acc()
-        c = ep.cameras
+        control = ctl.cameras[cam]
         for t in range(ep.num_frames):
             target = np.asarray(gt.cameras[cam].rgb[t])
-            unknown = np.asarray(c[holes].rgb[t])[..., 0] > 127
-            acc.add("known", np.asarray(c[control].rgb[t]), target, ~unknown)
-            out = np.asarray(c[cam].rgb[t])
+            unknown = control.mask(t) == HOLE
+            acc.add("known", np.asarray(control.rgb[t]), target, ~unknown)
+            out = np.asarray(ep.cameras[cam].rgb[t])
             ssim = ssim_map(out, target)
             acc.add("holes", out, target, unknown, ssim)
             acc.add("frame", out, target, np.ones_like(unknown), ssim)

@@ -20,9 +20,11 @@ KINDS = {"rgb": (np.uint8, (3,)), "depth": (np.float32, ()), "masks": (np.uint16
 
 class FrameStore:
     """``num_frames`` frames of each camera and kind (rgb, depth, masks) at ``(width, height)``,
-    in a new folder under ``root`` (default: the system's temporary folder)."""
+    in a new folder under ``root`` (default: the system's temporary folder). ``kinds``: the
+    kinds every camera has, or ``{camera: kinds}``."""
 
-    def __init__(self, cameras: list[str], num_frames: int, size: tuple[int, int], kinds=("rgb", "depth", "masks"),
+    def __init__(self, cameras: list[str], num_frames: int, size: tuple[int, int],
+                 kinds: tuple[str, ...] | dict[str, tuple[str, ...]] = ("rgb", "depth", "masks"),
                  root: Path | None = None) -> None:
         if root is not None:
             Path(root).mkdir(parents=True, exist_ok=True)
@@ -30,7 +32,7 @@ class FrameStore:
         w, h = size
         self.arrays: dict[tuple[str, str], np.ndarray] = {}
         for cam in cameras:
-            for kind in kinds:
+            for kind in kinds[cam] if isinstance(kinds, dict) else kinds:
                 dtype, tail = KINDS[kind]
                 path = self.dir / f"{cam}_{kind}.npy"
                 self.arrays[cam, kind] = np.lib.format.open_memmap(path, "w+", dtype, (num_frames, h, w) + tail)
