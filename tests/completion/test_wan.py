@@ -212,3 +212,58 @@ def test_the_fused_background_becomes_control_pixels_and_the_model_sees_only_the
     off = WanCompletion(_small_checkpoint(tmp_path), SamplerConfig(steps=1), chunk=5, feather=0, background=False)
     list(off.complete(iter(frames), CompletionContext(background=background, background_known=known)))
     assert all((q == holes).all() for q in seen)
+
+
+def test_the_diffusers_scheduler_reproduces_the_hand_written_euler_sampler(tmp_path, monkeypatch):
+    """``generate_chunk`` on diffusers' FlowMatchEulerDiscreteScheduler gives what the previous
+    sampler gave: Euler in tau from noise to data on ``linspace(1, 0, steps + 1)`` sigmas with
+    Wan's shift (same grid, same steps; the latents agree to float32 rounding, the frames to
+    one 8-bit level)."""
+    import numpy as np
+    import torch
+
+    from r2rdreamer.completion.wan.checkpoint import load
+    from r2rdreamer.completion.wan.sample import ChunkedSampler, SamplerConfig, make_scheduler
+
+    for steps, shift in ((4, 1.0), (6, 3.0)):
+        sigma = np.linspace(1.0, 0.0, steps + 1)
+        expected = shift * sigma / (1 + (shift - 1) * sigma)
+        np.testing.assert_allclose(make_scheduler(steps, shift).sigmas.numpy(), expected, atol=1e-6)
+
+    cm = load(_small_checkpoint(tmp_path))
+    config = SamplerConfig(steps=4, shift=3.0, color_match=False, seed=5)
+    sampler = ChunkedSampler(cm.model, cm.codec, cm.prompt(["stack"]), chunk=5, config=config)
+    rng = np.random.default_rng(1)
+    control = rng.integers(0, 255, (5, 16, 16, 3), dtype=np.uint8)
+    holes = rng.random((5, 16, 16)) < 0.4
+    latents = []
+    decode = cm.codec.decode
+
+    def keep(x):
+        latents.append(x.clone())
+        return decode(x)
+
+    monkeypatch.setattr(cm.codec, "decode", keep)
+    ours = sampler.generate_chunk(control, holes, None, 0)
+
+    def hand_written():  # the sampler before it used diffusers' scheduler
+        from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
+
+        c, q = sampler._pad(control, holes)
+        c_lat = cm.codec.encode(video_tensor(c))
+        q_lat = latent_mask(torch.from_numpy(q)[None], cm.codec.temporal, cm.codec.spatial)
+        g = torch.Generator().manual_seed(int(np.random.SeedSequence([5, 0]).generate_state(1)[0]))
+        x = torch.randn(c_lat.shape, generator=g).to(c_lat)
+        s = torch.linspace(1.0, 0.0, 5, dtype=torch.float64)
+        taus = (1.0 - 3.0 * s / (1.0 + 2.0 * s)).float()
+        for k in range(4):
+            x = x + (taus[k + 1] - taus[k]) * cm.model.velocity(x, c_lat, q_lat, taus[k].expand(1),
+                                                                 cm.prompt(["stack"]), None)
+        return x
+
+    with torch.no_grad():
+        reference = hand_written()
+    torch.testing.assert_close(latents[0], reference, atol=1e-5, rtol=1e-5)
+    with torch.no_grad():
+        ref_frames = ((decode(reference)[0].permute(1, 2, 3, 0).clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
+    assert np.abs(ours.astype(int) - ref_frames.numpy()[:5, :16, :16].astype(int)).max() <= 1

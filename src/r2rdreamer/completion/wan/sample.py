@@ -26,7 +26,8 @@ from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
 @dataclass(frozen=True)
 class SamplerConfig:
     """Attributes:
-        steps: Euler steps from noise (tau = 0) to data (tau = 1).
+        steps: Euler steps from noise (tau = 0) to data (tau = 1), taken by diffusers'
+            ``FlowMatchEulerDiscreteScheduler`` (``make_scheduler``).
         shift: Wan's timestep shift (sigma' = shift sigma / (1 + (shift - 1) sigma)); 1 = uniform.
         color_match: match each chunk's colour statistics to the first chunk's.
         seed: the noise seed (chunk ``i`` draws from ``(seed, i)``).
@@ -38,11 +39,16 @@ class SamplerConfig:
     seed: int = 0
 
 
-def tau_grid(steps: int, shift: float) -> torch.Tensor:
-    """``(steps + 1,)`` increasing tau from 0 to 1 with Wan's sigma shift."""
-    sigma = torch.linspace(1.0, 0.0, steps + 1, dtype=torch.float64)
-    sigma = shift * sigma / (1.0 + (shift - 1.0) * sigma)
-    return (1.0 - sigma).float()
+def make_scheduler(steps: int, shift: float):
+    """diffusers' ``FlowMatchEulerDiscreteScheduler`` (Wan's sampler) on ``steps`` uniform sigmas
+    from 1 to 0, shifted by Wan's ``sigma' = shift sigma / (1 + (shift - 1) sigma)``. Its sigma is
+    our ``1 - tau`` and its model output the velocity ``d x / d sigma``, i.e. ``-v`` for our
+    ``v = d x / d tau``."""
+    from diffusers import FlowMatchEulerDiscreteScheduler
+
+    scheduler = FlowMatchEulerDiscreteScheduler(num_train_timesteps=1000, shift=shift)
+    scheduler.set_timesteps(sigmas=np.linspace(1.0, 0.0, steps + 1)[:-1].tolist())
+    return scheduler
 
 
 def match_colors(frames: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
@@ -102,11 +108,11 @@ class ChunkedSampler:
         g = torch.Generator(device="cpu").manual_seed(int(np.random.SeedSequence([self.config.seed, index])
                                                           .generate_state(1)[0]))
         x = torch.randn(c_lat.shape, generator=g).to(c_lat)
-        taus = tau_grid(self.config.steps, self.config.shift).to(device)
-        for k in range(self.config.steps):
-            tau = taus[k].expand(1)
+        scheduler = make_scheduler(self.config.steps, self.config.shift)
+        for k, timestep in enumerate(scheduler.timesteps):
+            tau = (1.0 - scheduler.sigmas[k]).to(device=device, dtype=x.dtype).expand(1)
             v = self.model.velocity(x, c_lat, q_lat, tau, self.text.to(device), ref)
-            x = x + (taus[k + 1] - taus[k]) * v
+            x = scheduler.step(-v, timestep, x).prev_sample
         if ref is not None:
             x = torch.cat([ref, x[:, :, 1:]], dim=2)
         return _to_frames(self.codec.decode(x))[:t, :h, :w]
