@@ -13,6 +13,9 @@ backside proxy, CamVis, Q_self, Q_ext, black fill).
   target camera (``ControlVideo``); this is the rate the pipeline runs at.
 - reference: numpy ``np.minimum.at`` z-buffer of every point + scipy ConvexHull HPR on every
   object's full point set (no occlusion masks at all, so it is a lower bound on its cost).
+- the accuracy cost of the speed: HPR on the voxel-downsampled cloud (at most
+  ``HPR_MAX_POINTS`` representatives, what the pipeline runs) against exact HPR on every point
+  of each object: the share of points whose visibility agrees and the IoU of the visible sets.
 
 The stream part records one pot_food demo at 640x480, loops it to N frames, and streams the
 control video of an edit (objects moved, arm as recorded) through ``SourceScene`` +
@@ -22,11 +25,14 @@ Targets: >= 60 control frames/s and >= 10x the reference; peak memory independen
 
 from __future__ import annotations
 
+import sys
+
+sys.path.insert(0, "tests")  # the simulated source frame builder shared with the tests
+
 import argparse
 import json
 import resource
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -62,6 +68,18 @@ def rate(fn, repeats: int) -> float:
     return repeats / (time.perf_counter() - t0)
 
 
+def hpr_agreement(objects_cam: list[np.ndarray]) -> list[dict]:
+    """Per object: voxel-downsampled HPR against exact HPR on the full point set."""
+    from r2rdreamer.projection.occlusion import hidden_point_removal
+
+    out = []
+    for p in objects_cam:
+        fast, exact = hidden_point_removal(p), hidden_point_removal(p, max_points=len(p) + 1)
+        out.append({"points": len(p), "agree": float((fast == exact).mean()),
+                    "visible_iou": float((fast & exact).sum() / max(1, (fast | exact).sum()))})
+    return out
+
+
 def frame_rates(camera, repeats: int) -> dict:
     from r2rdreamer.geometry.camera import transform_points
     from r2rdreamer.geometry.se3 import invert
@@ -80,6 +98,7 @@ def frame_rates(camera, repeats: int) -> dict:
         "frame": rate(lambda: project_frame(objects, f.robot, render_environment(env.points, env.colors, K, T, SIZE),
                                             K, T, SIZE), repeats),
         "stream": rate(lambda: project_frame(objects, f.robot, layer, K, T, SIZE), repeats),
+        "hpr": hpr_agreement(objects_cam),
     }
 
 
@@ -172,6 +191,9 @@ def main() -> None:
         print(f"  reference (np.minimum.at z-buffer + full ConvexHull HPR): {r['reference']:.1f} frames/s")
         print(f"  project_frame, environment rendered in the frame: {r['frame']:.1f} control frames/s")
         print(f"  project_frame in a stream (environment layer cached): {r['stream']:.1f} control frames/s")
+        for h in r["hpr"]:
+            print(f"  HPR accuracy, {h['points']} points: downsampled agrees with exact HPR on {h['agree']:.1%} of "
+                  f"points, visible-set IoU {h['visible_iou']:.3f}")
     if args.stream:
         runs = stream_memory(args.stream)
         for r in runs:

@@ -1,6 +1,6 @@
 """The identity check: lift a simulated source frame and project it back with no edit. The
-control frame must reproduce the source RGB on non-hole pixels (this catches intrinsics, axes,
-depth units and robot calibration errors all at once)."""
+control frame must equal the source RGB exactly on every pixel that is neither a hole nor
+unhit (this catches intrinsics, axes, depth units and robot calibration errors all at once)."""
 
 from _helpers import psnr
 
@@ -19,7 +19,8 @@ def test_lift_and_project_back_reproduces_the_source_frame():
     value = psnr(frame.rgb[keep], f.rgb[keep])
     hole_fraction = frame.holes.mean()
     print(f"identity: PSNR {value:.1f} dB on {keep.mean():.1%} of pixels, holes {hole_fraction:.1%}")
-    assert value >= 30.0
+    assert keep.mean() > 0.75
+    assert (frame.rgb[keep] == f.rgb[keep]).all()  # exact, not merely close
     assert hole_fraction < 0.1
     robot = f.lifted.robot_mask
     assert robot.sum() > 100 and (frame.label == ROBOT).sum() > 0.8 * robot.sum()
