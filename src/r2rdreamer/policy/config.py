@@ -40,6 +40,10 @@ class PolicyTrainConfig:
         rotation: the rotation encoding the policy learns for end-effector actions (``rot6d``,
             continuous; ``axis_angle`` / ``quat_xyzw`` are the alternatives; ``None`` keeps the
             dataset's), see ``r2rdreamer.policy.actions``.
+        ema: the maximum decay of an exponential moving average of the weights, saved as the
+            policy (Diffusion Policy evaluates its EMA weights); ``None``: the last weights.
+        lr_schedule: ``constant``, or ``cosine`` (lerobot's Diffusion Policy schedule: linear
+            warm-up over ``warmup_steps``, then a cosine decay to 0 at the last step).
     """
 
     preset: str = "cpu"
@@ -55,11 +59,18 @@ class PolicyTrainConfig:
     rotation: str | None = "rot6d"
     pretrained: str | None = None
     tokenizer: str | None = None
+    ema: float | None = None
+    lr_schedule: str = "constant"
+    warmup_steps: int = 500
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         if self.steps < 1 or self.batch < 1 or self.save_every < 1:
             raise ValueError("steps, batch and save_every must be >= 1")
+        if self.ema is not None and not 0.0 < self.ema < 1.0:
+            raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ValueError(f"lr_schedule must be constant or cosine, got {self.lr_schedule!r}")
         if self.rotation not in (None, "rot6d", "axis_angle", "quat_xyzw"):
             raise ValueError(f"rotation must be rot6d, axis_angle, quat_xyzw or null, got {self.rotation!r}")

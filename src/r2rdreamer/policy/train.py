@@ -28,6 +28,7 @@ from r2rdreamer.utils.device import pick_device
 from r2rdreamer.utils.plots import loss_plot
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, read_actions
 from r2rdreamer.policy.config import PolicyTrainConfig
+from r2rdreamer.policy.ema import WeightAverage
 from r2rdreamer.policy.models import build_policy, delta_timestamps
 
 IMAGE_PREFIX = "observation.images."
@@ -52,6 +53,16 @@ def _features(root: Path, camera: str | None):
     inputs = {k: features[k] for k in (key, STATE_KEY)}
     outputs = {k: f for k, f in features.items() if f.type is FeatureType.ACTION}
     return meta, key, inputs, outputs
+
+
+def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
+    """``config.lr_schedule`` over ``config.steps`` (None: constant)."""
+    if config.lr_schedule == "constant":
+        return None
+    from diffusers.optimization import get_scheduler
+
+    return get_scheduler("cosine", opt, num_warmup_steps=min(config.warmup_steps, config.steps // 4),
+                         num_training_steps=config.steps)
 
 
 def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print) -> Path:
@@ -85,6 +96,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     losses: list[float] = []
+    schedule = lr_schedule(opt, config)
+    ema = WeightAverage(policy, config.ema) if config.ema else None
     t0, step = time.perf_counter(), 0
     while step < config.steps:
         for batch in loader:
@@ -93,6 +106,10 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), built.clip_norm)
             opt.step()
+            if schedule is not None:
+                schedule.step()
+            if ema is not None:
+                ema.update(policy)
             losses.append(float(loss.detach()))
             step += 1
             late = config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes
@@ -102,6 +119,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
                 break
         if config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes:
             break
+    if ema is not None:  # the averaged weights are the policy
+        ema.copy_to(policy)
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")

@@ -1,0 +1,47 @@
+"""An exponential moving average of a model's weights, as Diffusion Policy evaluates with.
+
+The decay warms up as Diffusion Policy's ``EMAModel`` does: ``1 - (1 + step) ** -power``
+(``power`` 0.75), capped at ``max_decay``, so early averages forget the random start quickly.
+"""
+
+from __future__ import annotations
+
+import torch
+
+POWER = 0.75
+
+
+def ema_decay(step: int, max_decay: float, power: float = POWER) -> float:
+    """The decay at optimiser step ``step`` (1-based)."""
+    return min(max_decay, max(0.0, 1.0 - (1.0 + step) ** -power))
+
+
+class WeightAverage:
+    """The running average of ``model``'s floating-point parameters and buffers."""
+
+    def __init__(self, model: torch.nn.Module, max_decay: float) -> None:
+        if not 0.0 < max_decay < 1.0:
+            raise ValueError(f"max_decay must be in (0, 1), got {max_decay}")
+        self.max_decay = max_decay
+        self.names = [n for n, t in model.state_dict().items() if t.is_floating_point()]
+        state = model.state_dict()
+        self.shadow = [state[n].detach().clone() for n in self.names]
+        self.step = 0
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> float:
+        """Fold the model's current weights in; returns the decay used."""
+        self.step += 1
+        d = ema_decay(self.step, self.max_decay)
+        state = model.state_dict()
+        current = [state[n] for n in self.names]
+        torch._foreach_mul_(self.shadow, d)
+        torch._foreach_add_(self.shadow, current, alpha=1.0 - d)
+        return d
+
+    @torch.no_grad()
+    def copy_to(self, model: torch.nn.Module) -> None:
+        """Load the averaged weights into ``model``."""
+        state = model.state_dict()
+        for n, s in zip(self.names, self.shadow):
+            state[n].copy_(s)
