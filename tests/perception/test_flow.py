@@ -84,3 +84,17 @@ def test_an_object_prompted_later_joins_while_the_others_keep_being_tracked(sim_
     assert not (frames[9].labels == late).any() and report.per_frame[late][10] == 1.0
     for i in first:  # stepped through the prompt frame like any other
         assert np.mean(report.per_frame[i][8:13]) > 0.7
+
+
+def test_a_box_grabcut_cannot_run_in_is_refused_not_taken_as_the_mask():
+    """A box over the whole frame leaves GrabCut no background to model; the box itself is not
+    taken as the mask."""
+    from r2rdreamer.perception.initial import prompt_mask
+
+    rgb = np.random.default_rng(0).integers(100, 140, (60, 80, 3), dtype=np.uint8)  # a grey table
+    rgb[15:35, 15:35] = (200, 40, 40)  # the object
+    with pytest.raises(InputError, match="objects\\[0\\]: GrabCut cannot separate the object"):
+        prompt_mask(ObjectPrompt(1, "a", 0, box=(0, 0, 80, 60)), rgb, None, "objects[0]")
+    mask = prompt_mask(ObjectPrompt(1, "a", 0, box=(10, 10, 40, 40)), rgb, None)  # a box inside runs
+    assert mask[15:35, 15:35].mean() > 0.9 and mask.sum() < 1.5 * 400
+

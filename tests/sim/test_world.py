@@ -131,3 +131,22 @@ def test_several_renderers_alive_or_freed_in_turn_keep_rendering():
     alive.pop(0)  # garbage-collect one while another is still used
     _, depth, _ = alive[0].observe()["front"]
     assert (depth > 0).mean() > 0.8
+
+
+def test_a_held_out_draw_never_falls_back_inside_the_source_region():
+    """A task whose workspace is its source region has no held-out configuration: refused
+    loudly instead of quietly drawing inside the source region."""
+    import dataclasses
+
+    import numpy as np
+    import pytest
+
+    from r2rdreamer.sim.tasks import make_task
+
+    task = make_task("pot_food")
+    objects = tuple(dataclasses.replace(o, workspace=o.source) if i == 0 else o for i, o in enumerate(task.objects))
+    broken = dataclasses.replace(task, objects=objects)
+    with pytest.raises(RuntimeError, match="no draw outside its source region"):
+        broken.sample_poses(np.random.default_rng(0), "evaluation")
+    assert broken.sample_poses(np.random.default_rng(0), "workspace")  # other placements still draw
+

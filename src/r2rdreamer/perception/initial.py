@@ -4,8 +4,8 @@
 - a box runs OpenCV's GrabCut inside it (points, if any, are fixed as object / not object);
 - points alone first grow a region from the positive points over pixels continuous in depth
   (when there is depth) and close in colour, never past a negative point's colour cluster;
-  GrabCut then runs in that region's box, widened by half its size (where GrabCut cannot
-  run, around a patch of one colour, the grown region is the mask).
+  GrabCut then runs in that region's box, widened by half its size (where that box covers the
+  whole frame, GrabCut has no background to model and the grown region is the mask).
 
 A box GrabCut cannot run in is refused (exit 2) rather than taken as the mask.
 
@@ -33,12 +33,13 @@ def prompt_mask(prompt: ObjectPrompt, rgb: np.ndarray, depth: np.ndarray | None,
     elif prompt.box is not None:
         mask = _grabcut(prompt, rgb)
         if mask is None:
-            raise InputError("GrabCut cannot separate the object from its background inside the box (the box is one "
-                             "colour); add positive and negative points, or give a mask", where)
+            raise InputError("GrabCut cannot separate the object from its background: the box leaves no pixel "
+                             "outside it to model the background (it covers the frame); draw it tighter, or give "
+                             "points or a mask", where)
     else:
         seeded = _seeded(prompt, rgb, depth)
         mask = _grabcut(prompt, rgb, _widened_box(seeded, rgb.shape[:2]))
-        if mask is None:  # one colour around the points: the grown region is the segmentation
+        if mask is None:  # the widened box covers the frame: the grown region is the segmentation
             mask = seeded
     mask = _keep_prompted_part(mask, prompt)
     if not mask.any():
@@ -65,7 +66,8 @@ def _widened_box(mask: np.ndarray, shape: tuple[int, int], grow: float = 0.5, mi
 def _grabcut(prompt: ObjectPrompt, rgb: np.ndarray, box: tuple[float, float, float, float] | None = None
              ) -> np.ndarray | None:
     """GrabCut's object pixels inside ``box`` (default the prompt's), or None where it cannot
-    run (a box of one colour leaves no background model to fit)."""
+    run (no background pixel outside the box, or no possible object pixel in it, to fit its
+    colour models to)."""
     h, w = rgb.shape[:2]
     x0, y0, x1, y1 = (int(round(v)) for v in (box or prompt.box))
     gc = np.full((h, w), cv2.GC_BGD, np.uint8)
