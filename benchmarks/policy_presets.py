@@ -1,0 +1,97 @@
+"""What a Diffusion Policy setting buys on the ladder's first rung, and what it costs.
+
+For each task and each variant (a named ``PolicyTrainConfig`` mapping: preset, overrides,
+EMA, LR schedule, steps), train on the task's one source demo (the Table 1 ``1`` cell's data:
+``sim record --seed SEED --episodes 1`` at ``--size``, front camera) and roll the policy out
+10 times from that demo's own configuration (``policy eval --at-source``): L1 holds at >= 8/10.
+Each finished (task, variant) appends one JSON line to ``--results`` (committed, skipped when
+present): successes, the stages reached, steps, final loss, training seconds per step, rollout
+seconds, the exact commands. Run it at low priority beside other work; the seconds are only
+comparable between variants run the same way.
+
+    .venv/bin/python benchmarks/policy_presets.py --out presets --tasks pot_food \\
+        --variants base,ema_cosine [--results docs/results/presets.jsonl] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+VARIANTS: dict[str, dict] = {
+    "base": {"preset": "cpu", "steps": 3000},
+    "ema_cosine": {"preset": "cpu", "steps": 3000, "ema": 0.9999, "lr_schedule": "cosine"},
+    "ema_cosine_6k": {"preset": "cpu", "steps": 6000, "ema": 0.9999, "lr_schedule": "cosine"},
+}
+
+
+def run(log: list[str], *args: str) -> str:
+    log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
+    done = subprocess.run([EXE, *args], capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
+    return done.stdout
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="datasets and runs (not committed)")
+    ap.add_argument("--tasks", default="pot_food")
+    ap.add_argument("--variants", default="base,ema_cosine")
+    ap.add_argument("--results", type=Path, default=Path("docs/results/presets.jsonl"))
+    ap.add_argument("--size", default="96x96")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    done = set()
+    if args.results.is_file():
+        done = {(r["task"], r["variant"]) for r in map(json.loads, args.results.read_text().splitlines()) if r}
+    for task in args.tasks.split(","):
+        source = args.out / "data" / f"{task}_source"
+        for name in args.variants.split(","):
+            if name not in VARIANTS:
+                raise SystemExit(f"unknown variant {name!r} ({', '.join(VARIANTS)})")
+            if (task, name) in done:
+                continue
+            log: list[str] = []
+            if not source.exists():
+                run(log, "sim", "record", "--task", task, "--episodes", "1", "--seed", str(args.seed), "--out",
+                    str(source), "--size", args.size, "--cameras", "front", "--quiet")
+            config = args.out / f"{name}.yaml"
+            config.parent.mkdir(parents=True, exist_ok=True)
+            config.write_text(yaml.safe_dump({**VARIANTS[name], "seed": args.seed}))
+            runs = args.out / "runs" / f"{task}_{name}"
+            t0 = time.perf_counter()
+            if not runs.exists():
+                run(log, "policy", "train", str(source), "--out", str(runs), "--config", str(config))
+            t1 = time.perf_counter()
+            run(log, "policy", "eval", str(runs), "--task", task, "--at-source", "--videos", "2")
+            t2 = time.perf_counter()
+            meta = json.loads((runs / "run.json").read_text())
+            report = json.loads((runs / "eval_source" / "eval.json").read_text())
+            row = {"task": task, "variant": name, "config": VARIANTS[name], "successes": report["successes"],
+                   "trials": report["trials"], "stages": report["stages"], "steps": meta["steps"],
+                   "epochs": meta["epochs"], "final_loss": meta["final_loss"],
+                   "train_s_per_step": round(meta["seconds"] / meta["steps"], 3), "train_s": round(t1 - t0, 1),
+                   "eval_s": round(t2 - t1, 1), "commands": log, "finished": time.strftime("%Y-%m-%d %H:%M")}
+            args.results.parent.mkdir(parents=True, exist_ok=True)
+            with args.results.open("a") as f:
+                f.write(json.dumps(row) + "\n")
+            print(f"{task} {name}: L1 {row['successes']}/{row['trials']}, loss {row['final_loss']:.4f}, "
+                  f"{row['train_s_per_step']:.2f} s/step, eval {row['eval_s']:.0f} s; stages {row['stages']}", flush=True)
+    if args.results.is_file():
+        print("\nL1 (the one-demo policy from its own configuration; target >= 8/10):")
+        for r in map(json.loads, args.results.read_text().splitlines()):
+            print(f"  {r['task']:13s} {r['variant']:15s} {r['successes']}/{r['trials']}  loss {r['final_loss']:.4f}  "
+                  f"{r['train_s_per_step']:.2f} s/step  {r['steps']} steps")
+
+
+if __name__ == "__main__":
+    main()
