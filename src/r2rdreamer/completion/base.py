@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from r2rdreamer.core.errors import InputError
 from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
 
 
