@@ -26,10 +26,13 @@ from pathlib import Path
 import yaml
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+# name -> PolicyTrainConfig mapping, plus ``size``: the demo's image size (default --size)
+DDPM = {"noise_scheduler_type": "DDPM", "num_inference_steps": 100}
 VARIANTS: dict[str, dict] = {
     "base": {"preset": "cpu", "steps": 3000},
     "ema_cosine": {"preset": "cpu", "steps": 3000, "ema": 0.9999, "lr_schedule": "cosine"},
-    "ema_cosine_6k": {"preset": "cpu", "steps": 6000, "ema": 0.9999, "lr_schedule": "cosine"},
+    "fast64": {"size": "64x64", "preset": "cpu", "steps": 6000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
+               "overrides": DDPM},
 }
 
 
@@ -54,29 +57,38 @@ def main() -> None:
     if args.results.is_file():
         done = {(r["task"], r["variant"]) for r in map(json.loads, args.results.read_text().splitlines()) if r}
     for task in args.tasks.split(","):
-        source = args.out / "data" / f"{task}_source"
         for name in args.variants.split(","):
             if name not in VARIANTS:
                 raise SystemExit(f"unknown variant {name!r} ({', '.join(VARIANTS)})")
             if (task, name) in done:
                 continue
+            settings = dict(VARIANTS[name])
+            size = settings.pop("size", args.size)
+            source = args.out / "data" / f"{task}_source_{size}"
             log: list[str] = []
             if not source.exists():
                 run(log, "sim", "record", "--task", task, "--episodes", "1", "--seed", str(args.seed), "--out",
-                    str(source), "--size", args.size, "--cameras", "front", "--quiet")
+                    str(source), "--size", size, "--cameras", "front", "--quiet")
+            else:
+                log.append(" ".join(["r2rdreamer", "sim", "record", "--task", task, "--episodes", "1", "--seed",
+                                     str(args.seed), "--out", str(source), "--size", size, "--cameras", "front",
+                                     "--quiet"]))
             config = args.out / f"{name}.yaml"
             config.parent.mkdir(parents=True, exist_ok=True)
-            config.write_text(yaml.safe_dump({**VARIANTS[name], "seed": args.seed}))
+            config.write_text(yaml.safe_dump({**settings, "seed": args.seed}))
             runs = args.out / "runs" / f"{task}_{name}"
             t0 = time.perf_counter()
-            if not runs.exists():
-                run(log, "policy", "train", str(source), "--out", str(runs), "--config", str(config))
+            train = ("policy", "train", str(source), "--out", str(runs), "--config", str(config))
+            if runs.exists():  # trained before: the command is still recorded
+                log.append(" ".join(["r2rdreamer", *map(shlex.quote, train)]))
+            else:
+                run(log, *train)
             t1 = time.perf_counter()
             run(log, "policy", "eval", str(runs), "--task", task, "--at-source", "--videos", "2")
             t2 = time.perf_counter()
             meta = json.loads((runs / "run.json").read_text())
             report = json.loads((runs / "eval_source" / "eval.json").read_text())
-            row = {"task": task, "variant": name, "config": VARIANTS[name], "successes": report["successes"],
+            row = {"task": task, "variant": name, "size": size, "config": settings, "successes": report["successes"],
                    "trials": report["trials"], "stages": report["stages"], "steps": meta["steps"],
                    "epochs": meta["epochs"], "final_loss": meta["final_loss"],
                    "train_s_per_step": round(meta["seconds"] / meta["steps"], 3), "train_s": round(t1 - t0, 1),

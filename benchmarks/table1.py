@@ -28,6 +28,7 @@ Datasets and checkpoints stay under `--out`.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--steps 3000] [--min-epochs 5] [--size 96x96] [--seed 0] [--trials 32]
+        [--policy-config P.yaml] [--preset cpu]
         [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
 """
 
@@ -183,8 +184,9 @@ def run_cell(task: str, cell: str, root: Path, args):
     run = root / "runs" / f"{task}_{cell}"
     if not run.exists():
         shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
+        settings = ["--config", str(args.policy_config)] if args.policy_config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
-            "--preset", args.preset)
+            *settings, *(["--preset", args.preset] if args.preset else []))
     train_s = time.perf_counter() - t0
     cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0")
     if cell == "1":  # the ladder's first rung: memorise the one demo
@@ -197,7 +199,9 @@ def run_cell(task: str, cell: str, root: Path, args):
                                  train_seconds=round(train_s, 1), commands=tuple(log),
                                  seeds={"source": args.seed, "augment": args.seed, "policy": args.seed, "eval": 0},
                                  finished=time.strftime("%Y-%m-%d %H:%M"),
-                                 extra={**extra, "preset": args.preset, "size": args.size, "frames": frames})
+                                 extra={**extra, "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
+                                        "policy_config": {k: v for k, v in meta["config"].items()
+                                                          if k not in ("steps", "seed", "minutes")}})
 
 
 def table(cells: dict, tasks: list[str]) -> str:
@@ -286,7 +290,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000, help="fewest training steps of a cell")
     ap.add_argument("--min-epochs", type=float, default=5.0, help="fewest epochs of a cell's dataset")
     ap.add_argument("--batch", type=int, default=8, help="the preset's batch (for the epoch count)")
-    ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--preset", default=None, help="the policy preset (default: the --policy-config's, else cpu)")
+    ap.add_argument("--policy-config", type=Path, default=None,
+                    help="a PolicyTrainConfig YAML for every cell (EMA, LR schedule, overrides); steps and seed "
+                         "come from the protocol")
     ap.add_argument("--size", default="96x96")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
