@@ -13,7 +13,7 @@ import hashlib
 import shutil
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,10 +51,25 @@ def _open(src: Path, from_format: str | None, calibration: Path | None) -> Datas
     return open_dataset(src, from_format, load_calibration(calibration) if calibration else None)
 
 
+def calibration_warnings(episode, config: RunConfig, where: str, urdf) -> list[str]:
+    """A warning when the arm's measured depth says the stated camera calibration is off."""
+    from r2rdreamer.perception.calibrate import WARN_RESIDUAL_M, arm_residual
+    from r2rdreamer.robot.model import robot_model
+
+    camera = config.camera or next(iter(episode.cameras))
+    residual = arm_residual(episode, robot_model(episode.robot.description, urdf), camera)
+    if residual is None or residual <= WARN_RESIDUAL_M:
+        return []
+    return [f"{where}: cameras.{camera}: the arm's depth is {1000 * residual:.1f} mm from its model at the stated "
+            f"calibration (well calibrated: under {1000 * WARN_RESIDUAL_M:.0f} mm); edits will be misplaced. Run "
+            f"`r2rdreamer calibrate {where} --out CALIB.yaml` and pass --calibration CALIB.yaml"]
+
+
 def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, config: RunConfig | None = None,
             completion: str = "classical", workers: int = 1, episodes: Sequence[int] | None = None,
             from_format: str | None = None, calibration: str | Path | None = None, urdf: str | Path | None = None,
-            prompts: str | Path | None = None, progress: bool = False) -> AugmentResult:
+            prompts: str | Path | None = None, progress: bool = False,
+            warn: Callable[[str], None] = lambda text: print(f"warning: {text}", file=sys.stderr)) -> AugmentResult:
     """Augment every source episode of ``src`` (or those in ``episodes``) into ``num`` edited
     demos each, written to the run directory ``out`` (``dataset/``, ``previews/``,
     ``augment_report.json``; see ``RunDir``).
@@ -66,7 +81,8 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         from_format, calibration: how to read ``src`` (format; a calibration file that
             overrides the dataset's); urdf: the arm's URDF when the dataset's path is not valid.
         prompts: segment the source first from this prompts file (the flow tracker).
-        progress: a progress bar on stderr.
+        progress: a progress bar on stderr; warn: where warnings go (default stderr), e.g. a
+            stated camera calibration the arm's measured depth disagrees with.
 
     Every bad source episode, bad backend or bad argument is refused before anything is written
     (``InputError``). An interrupted run is resumed by calling again with the same arguments.
@@ -97,6 +113,9 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         raise InputError(f"episode {bad[0]} out of range (the dataset has {len(reader)})", "--episodes")
     for i in indices:  # every bad source is reported before anything is written
         check_source(reader.episode(i), config, f"{src}: episode {i}")
+    notes = calibration_warnings(reader.episode(indices[0]), config, str(src), urdf) if indices else []
+    for note in notes:
+        warn(note)
     key = {**key_source, "episodes": indices, "num": num, "seed": seed, "completion": completion,
            "config": config.digest(), "tool_version": __version__}
     run = RunDir(out, key, config.output.format)
@@ -131,7 +150,7 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
             if placements:
                 placement_map(run.previews / f"placements_{ep_id}.png", done[0].pivots, placements, done[0].table)
             results += [dataclasses.replace(r, source=ep_id) for r in done]
-    report = run_report(results, workers, config.output.format, completion, config.digest())
+    report = {**run_report(results, workers, config.output.format, completion, config.digest()), "warnings": notes}
     run.finish(report["episodes"], report)
     check_produced(report, run)
     if masked is not None:

@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of recorded frames")
     p.add_argument("--cameras", default="front", help="comma-separated: front, side")
     p.add_argument("--noise", action="store_true", help="RealSense-like depth noise and dropout")
+    p.add_argument("--calibration-error", default=None, metavar="METRES,DEGREES",
+                   help="state camera poses off by this translation and rotation (a miscalibrated rig; the true "
+                        "poses go to the provenance), e.g. 0.02,2")
     p.add_argument("--placement", choices=("source", "workspace"), default="source",
                    help="draw the objects in their source regions (default) or anywhere in the workspace")
     p.add_argument("--format", choices=FORMATS, default=None, help="default: lerobot (hdf5 for *.hdf5)")
@@ -46,6 +49,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run_tasks)
 
 
+def _calibration_error(text: str | None):
+    from r2rdreamer.sim.noise import CalibrationError
+
+    if text is None:
+        return None
+    try:
+        metres, degrees = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"expected METRES,DEGREES (e.g. 0.02,2), got {text!r}", "--calibration-error") from None
+    if metres < 0 or degrees < 0:
+        raise InputError(f"must be >= 0, got {text!r}", "--calibration-error")
+    return CalibrationError(metres, degrees)
+
+
 def run_record(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.noise import DepthNoise
@@ -61,6 +78,7 @@ def run_record(args: argparse.Namespace) -> int:
     unknown = [n for n in names if n not in known]
     if unknown or not names:
         raise InputError(f"unknown camera {unknown[0] if unknown else ''!r}; expected some of {sorted(known)}", "--cameras")
+    error = _calibration_error(args.calibration_error)
     fmt = output_format(args.out, args.format)
     check_output_path(args.out, args.overwrite)
     env = TabletopEnv(task, tuple(known[n] for n in names), parse_size(args.size))
@@ -69,7 +87,7 @@ def run_record(args: argparse.Namespace) -> int:
     with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:
         def demos():
             for ep in record_demos(env, args.episodes, args.seed, DepthNoise() if args.noise else None, failures=failures,
-                                  placement=args.placement):
+                                  placement=args.placement, calibration_error=error):
                 yield ep
                 bar.update(1)
 

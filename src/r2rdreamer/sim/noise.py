@@ -31,3 +31,25 @@ class DepthNoise:
         drop = (jump & (rng.random(depth.shape) < self.edge_dropout)) | (
             (lum < self.dark_luminance) & (rng.random(depth.shape) < self.dark_dropout))
         return np.where(valid & ~drop, noisy, 0.0).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class CalibrationError:
+    """A hand-eye calibration that is off: the dataset states ``T_world_cam`` moved by
+    ``translation_m`` (metres, a random direction) and turned by ``rotation_deg`` (degrees, about
+    a random axis through the camera centre) from the true pose the frames are rendered from.
+    Drawn once per camera from a seed, as a rig is calibrated once."""
+
+    translation_m: float = 0.02
+    rotation_deg: float = 2.0
+
+    def stated(self, T_world_cam: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The stated ``(4, 4)`` pose of a camera whose true pose is ``T_world_cam``."""
+        from scipy.spatial.transform import Rotation
+
+        axis, direction = rng.standard_normal(3), rng.standard_normal(3)
+        axis, direction = axis / np.linalg.norm(axis), direction / np.linalg.norm(direction)
+        out = np.array(T_world_cam, dtype=np.float64)
+        out[:3, :3] = Rotation.from_rotvec(np.deg2rad(self.rotation_deg) * axis).as_matrix() @ out[:3, :3]
+        out[:3, 3] = out[:3, 3] + self.translation_m * direction
+        return out

@@ -15,7 +15,7 @@ from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PAN
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.expert import densify
 from r2rdreamer.core.framestore import FrameStore
-from r2rdreamer.sim.noise import DepthNoise
+from r2rdreamer.sim.noise import CalibrationError, DepthNoise
 from r2rdreamer.sim.provenance import sim_provenance
 from r2rdreamer.sim.world import HOME_Q
 
@@ -63,8 +63,11 @@ def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, st
 
 
 def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str, seed: int, attempt: int = 0,
-                noise: DepthNoise | None = None, q_start: np.ndarray = HOME_Q) -> Recording:
-    """Reset to ``poses``, run the scripted expert, and return the recorded episode."""
+                noise: DepthNoise | None = None, q_start: np.ndarray = HOME_Q,
+                stated: dict[str, np.ndarray] | None = None) -> Recording:
+    """Reset to ``poses``, run the scripted expert, and return the recorded episode.
+    ``stated``: per camera, the ``T_world_cam`` the dataset states when it is not the true one
+    (a calibration error; the true poses go to the simulator provenance)."""
     task = env.task
     env.reset(poses, q_start)
     start = env.object_poses()
@@ -74,14 +77,18 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
     q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, noise)
     ok, reason = env.success()
     spec = ActionSpec()
-    cameras = {name: CameraStream(name, store.frames(name, "rgb"), cam.K(*env.size), cam.T_world_cam,
+    stated = stated or {}
+    cameras = {name: CameraStream(name, store.frames(name, "rgb"), cam.K(*env.size), stated.get(name, cam.T_world_cam),
                                   store.frames(name, "depth"), store.frames(name, "masks"))
                for name, cam in env.world.cameras.items()}
+    provenance = sim_provenance(task.name, poses, q_start, seed, attempt)
+    if stated:
+        provenance.extra["sim"]["true_T_world_cam"] = {n: c.T_world_cam.tolist() for n, c in env.world.cameras.items()}
     episode = Episode(
         episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,
         robot=RobotStream(robot_description(), q, ee, grip), actions=spec.encode(commands, grippers), action_spec=spec,
         object_names={o.label: o.name for o in task.objects},
-        provenance=sim_provenance(task.name, poses, q_start, seed, attempt),
+        provenance=provenance,
     )
     return Recording(episode, ok, reason, store)
 
@@ -93,7 +100,7 @@ def demo_seed(seed: int, attempt: int, placement: str = "source") -> list[int]:
 
 def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None = None,
                  max_attempts: int | None = None, failures: list | None = None,
-                 placement: str = "source") -> Iterator[Episode]:
+                 placement: str = "source", calibration_error: CalibrationError | None = None) -> Iterator[Episode]:
     """Yield ``num`` successful demos from placements seeded by ``(seed, attempt)``, drawn in
     each object's source region (``placement="source"``) or anywhere in its workspace
     (``"workspace"``, see ``Task.sample_poses``). Workspace demos draw from
@@ -102,13 +109,19 @@ def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None
     ``EVALUATION_SEED + i``), whatever ``seed``.
 
     Each episode's frames are released once the consumer asks for the next one. Failed expert
-    runs are skipped and reported in ``failures`` as ``(attempt, reason)``.
+    runs are skipped and reported in ``failures`` as ``(attempt, reason)``. With
+    ``calibration_error``, every episode states the same wrong camera poses (drawn from
+    ``(seed, 2)``), as one miscalibrated rig would.
     """
+    stated = None
+    if calibration_error is not None:
+        rng = np.random.default_rng([seed, 2])
+        stated = {n: calibration_error.stated(c.T_world_cam, rng) for n, c in env.world.cameras.items()}
     done, attempt = 0, 0
     max_attempts = max_attempts or 3 * num
     while done < num and attempt < max_attempts:
         poses = env.task.sample_poses(np.random.default_rng(demo_seed(seed, attempt, placement)), placement)
-        rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, noise)
+        rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, noise, stated=stated)
         try:
             if rec.success:
                 yield rec.episode
