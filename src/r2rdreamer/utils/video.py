@@ -5,7 +5,8 @@ never sees half a file; frames are encoded as they arrive (nothing is held)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -13,6 +14,19 @@ from types import TracebackType
 import numpy as np
 
 CRF = 20  # x264 quality: visually lossless for previews at a few hundred kB per clip
+
+
+@contextmanager
+def _quiet_libav() -> Iterator[None]:
+    """Keep x264's banner and statistics (libav INFO messages) off stderr; errors still show."""
+    import av.logging
+
+    before = av.logging.get_level()
+    av.logging.set_level(av.logging.ERROR)
+    try:
+        yield
+    finally:
+        av.logging.set_level(before)
 
 
 class VideoWriter:
@@ -32,11 +46,12 @@ class VideoWriter:
         import av
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._container = av.open(str(self.tmp), "w", format="mp4")
-        stream = self._container.add_stream("libx264", rate=self.fps)
-        stream.width, stream.height = w + w % 2, h + h % 2
-        stream.pix_fmt = "yuv420p"
-        stream.options = {"crf": str(CRF), "preset": "veryfast"}
+        with _quiet_libav():
+            self._container = av.open(str(self.tmp), "w", format="mp4")
+            stream = self._container.add_stream("libx264", rate=self.fps)
+            stream.width, stream.height = w + w % 2, h + h % 2
+            stream.pix_fmt = "yuv420p"
+            stream.options = {"crf": str(CRF), "preset": "veryfast"}
         self._stream, self._size = stream, (h, w)
 
     def write(self, rgb: np.ndarray) -> None:
@@ -53,17 +68,19 @@ class VideoWriter:
         if h % 2 or w % 2:
             rgb = np.pad(rgb, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
-        for packet in self._stream.encode(frame):
-            self._container.mux(packet)
+        with _quiet_libav():
+            for packet in self._stream.encode(frame):
+                self._container.mux(packet)
         self.frames += 1
 
     def close(self) -> None:
         """Flush and rename into place (nothing is written for a video without frames)."""
         if self._container is None:
             return
-        for packet in self._stream.encode():
-            self._container.mux(packet)
-        self._container.close()
+        with _quiet_libav():
+            for packet in self._stream.encode():
+                self._container.mux(packet)
+            self._container.close()
         self._container = None
         self.tmp.replace(self.path)
 
