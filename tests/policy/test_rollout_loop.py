@@ -1,0 +1,48 @@
+"""The closed loop itself, without a learned model: a policy that plays back its demo's actions
+(re-encoded as the policy's rot6d targets, decoded by the rollout) solves the task from the
+demo's configuration. If this failed, no trained policy could pass the ladder's first rung."""
+
+import numpy as np
+import torch
+
+from r2rdreamer.io import open_dataset
+from r2rdreamer.policy.actions import PolicyActions
+
+
+class PlayBack:
+    """``select_action`` returns the demo's action ``t`` at the t-th call, in the policy's layout."""
+
+    def __init__(self, actions: np.ndarray) -> None:
+        self.actions, self.t = torch.from_numpy(actions), 0
+        self.config = type("Config", (), {"device": "cpu"})()
+
+    def reset(self) -> None:
+        self.t = 0
+
+    def select_action(self, obs):
+        assert obs["observation.state"].shape == (8,) and obs["observation.images.front"].shape == (3, 64, 64)
+        a = self.actions[min(self.t, len(self.actions) - 1)]
+        self.t += 1
+        return a
+
+
+def test_playing_the_demo_back_through_the_rollout_loop_solves_it(dataset):
+    import r2rdreamer.sim  # noqa: F401
+    from r2rdreamer.policy.rollout import _trial
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.provenance import start_state
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    ep = open_dataset(dataset).episode(0)
+    actions = PolicyActions.make(ep.action_spec, "rot6d")
+    start = start_state(ep)
+    meta = {"camera_key": "observation.images.front", "instruction": ep.task}
+    env = TabletopEnv(make_task(start.task), DEFAULT_CAMERAS[:1], (64, 64))
+    try:
+        trial = _trial(env, PlayBack(actions.to_policy(ep.actions)), lambda o: o, lambda a: a, actions.policy, meta,
+                       "front", 0, start.poses, int(1.5 * ep.num_frames), None)
+    finally:
+        env.close()
+    assert trial.success, trial.reason
+    assert trial.steps <= ep.num_frames + 10  # solved when the demo is, not by luck later
