@@ -11,9 +11,12 @@ from r2rdreamer.sim.tasks.build_bridge import BuildBridge
 
 
 def test_depth_and_labels_agree_with_calibration():
-    """Unprojected table depth lies on z = 0; object tops project onto their labels at their depth."""
+    """Unprojected table depth lies on z = 0; object tops project onto their labels at their
+    depth; from every camera the recorder knows."""
+    from r2rdreamer.sim.world import CAMERAS
+
     task = BuildBridge()
-    env = TabletopEnv(task, size=(160, 120))
+    env = TabletopEnv(task, CAMERAS, size=(160, 120))
     env.reset(task.sample_poses(np.random.default_rng(0)))
     for name, (rgb, depth, labels) in env.observe().items():
         cam = env.world.cameras[name]
@@ -22,7 +25,7 @@ def test_depth_and_labels_agree_with_calibration():
         z = depth[v, u]
         p = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], 1) @ T[:3, :3].T + T[:3, 3]
         table = (p[:, 2] > -0.05) & (p[:, 2] < 0.02)
-        assert table.mean() > 0.5 and np.median(np.abs(p[table, 2])) < 1e-4
+        assert table.mean() > 0.3 and np.median(np.abs(p[table, 2])) < 1e-4  # the low view sees much wall
         for obj in task.objects:
             top = env.object_pose(obj.name)[:3, 3] + [0, 0, 0.99 * obj.resting_z]
             p_cam = np.linalg.inv(T) @ np.r_[top, 1.0]

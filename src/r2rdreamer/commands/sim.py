@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of recorded frames")
-    p.add_argument("--cameras", default="front", help="comma-separated: front, side")
+    p.add_argument("--cameras", default="front", help="comma-separated: front, side, high, low")
     p.add_argument("--noise", action="store_true", help="RealSense-like depth noise and dropout")
     p.add_argument("--calibration-error", default=None, metavar="METRES,DEGREES",
                    help="state camera poses off by this translation and rotation (a miscalibrated rig; the true "
@@ -68,12 +68,12 @@ def run_record(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.noise import DepthNoise
     from r2rdreamer.sim.record import record_demos
     from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+    from r2rdreamer.sim.world import CAMERAS
 
     if args.episodes <= 0:
         raise InputError(f"must be positive, got {args.episodes}", "--episodes")
     task = make_task(args.task)
-    known = {c.name: c for c in DEFAULT_CAMERAS}
+    known = {c.name: c for c in CAMERAS}
     names = [c.strip() for c in args.cameras.split(",") if c.strip()]
     unknown = [n for n in names if n not in known]
     if unknown or not names:

@@ -80,7 +80,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import TASKS, make_task
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+    from r2rdreamer.sim.world import CAMERAS
 
     policy, pre, post, meta = load_run(run)
     name = task_name or meta.get("task")
@@ -88,7 +88,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         raise InputError(f"unknown task {name!r} (tasks: {', '.join(TASKS)})", "--task")
     task = make_task(name)
     camera = meta["camera_key"].removeprefix("observation.images.")
-    specs = tuple(c for c in DEFAULT_CAMERAS if c.name == camera)
+    specs = tuple(c for c in CAMERAS if c.name == camera)
     if not specs:
         raise InputError(f"the policy sees camera {camera!r}, which the simulator does not have", str(run))
     h, w = meta["image_hw"]

@@ -58,6 +58,13 @@ DEFAULT_CAMERAS = (
     CameraSpec.looking_at("front", (1.45, 0.0, 0.95), (0.35, 0.0, 0.12)),
     CameraSpec.looking_at("side", (0.45, -1.15, 0.8), (0.4, 0.0, 0.12)),
 )
+# other rig placements a user may have (``sim record --cameras high`` / ``low``): a high
+# oblique view from behind the table's corner and a low one barely above the table
+EXTRA_CAMERAS = (
+    CameraSpec.looking_at("high", (1.05, 0.75, 1.45), (0.4, 0.0, 0.1)),
+    CameraSpec.looking_at("low", (1.3, -0.35, 0.32), (0.4, 0.0, 0.1)),
+)
+CAMERAS = DEFAULT_CAMERAS + EXTRA_CAMERAS  # every camera ``sim record --cameras`` knows
 
 
 @dataclass
