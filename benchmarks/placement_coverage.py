@@ -3,7 +3,7 @@ demo with every object's placement region set to the task's workspace, and print
 the 32 held-out configurations whose every object pose lies inside the (x, y, yaw) range the
 planned placements span (the placements a `1+aug` cell's augmented demos start from).
 
-    .venv/bin/python benchmarks/coverage.py [--num 200] [--tasks pot_food,...] [--size 96x96] [--seed 0]
+    .venv/bin/python benchmarks/placement_coverage.py [--num 200] [--tasks pot_food,...] [--size 96x96] [--seed 0]
         [--json coverage.json]
 """
 
