@@ -49,9 +49,10 @@ def test_augment_warns_when_the_arm_says_the_calibration_is_off(miscalibrated, t
     from r2rdreamer.augment.api import calibration_warnings
     from r2rdreamer.augment.config import RunConfig
 
+    for task in TASKS:  # a 2 cm / 2 degree error is flagged on every task
+        notes = calibration_warnings(open_dataset(miscalibrated[task]).episode(0), RunConfig(), "SRC", None)
+        assert len(notes) == 1 and "r2rdreamer calibrate SRC" in notes[0] and "cameras.front" in notes[0], task
     ep = open_dataset(miscalibrated["pot_food"]).episode(0)
-    notes = calibration_warnings(ep, RunConfig(), "SRC", None)
-    assert len(notes) == 1 and "r2rdreamer calibrate SRC" in notes[0] and "cameras.front" in notes[0]
     true = np.asarray(ep.provenance.extra["sim"]["true_T_world_cam"]["front"])
     right = dataclasses.replace(ep.cameras["front"], T_world_cam=np.repeat(true[None], ep.num_frames, axis=0))
     assert calibration_warnings(dataclasses.replace(ep, cameras={"front": right}), RunConfig(), "SRC", None) == []

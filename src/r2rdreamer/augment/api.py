@@ -1,5 +1,5 @@
-"""``augment``: the library entry point of the whole pipeline, which the ``augment`` command,
-``demo`` and the benchmarks call.
+"""``augment``: the library entry point of the whole pipeline, which the ``augment`` command
+and ``demo`` call (the benchmarks run the command, to record and time it as a user runs it).
 
     from r2rdreamer.augment import augment
     result = augment("source_dataset", "run_dir", num=200, seed=0, workers=2)
@@ -29,7 +29,7 @@ from r2rdreamer.augment.report import check_produced, run_report
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.completion.registry import check_completion
 from r2rdreamer.core.errors import InputError, input_context
-from r2rdreamer.io import DatasetReader, load_calibration, open_dataset
+from r2rdreamer.io import open_source
 
 
 @dataclass(frozen=True)
@@ -45,10 +45,6 @@ class AugmentResult:
     report_path: Path
     reused: bool
     seconds: float
-
-
-def _open(src: Path, from_format: str | None, calibration: Path | None) -> DatasetReader:
-    return open_dataset(src, from_format, load_calibration(calibration) if calibration else None)
 
 
 def calibration_warnings(episode, config: RunConfig, where: str, urdf) -> list[str]:
@@ -95,7 +91,7 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         raise InputError("must be at least 1", "--workers")
     check_completion(completion, config.completion)
     calibration = Path(calibration) if calibration else None
-    reader = _open(src, from_format, calibration)
+    reader = open_source(src, from_format, calibration)
     key_source: dict[str, Any] = {"source": str(src.resolve())}
     masked = None
     if prompts is not None:  # the source gets its masks first, next to the run directory
@@ -106,7 +102,7 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         masked = out.parent / f".{out.name}.source-{key_source['prompts'][:12]}"
         src = segment_dataset(src, reader, prompts, masked, quiet=not progress)
         from_format = None
-        reader = _open(src, None, calibration)
+        reader = open_source(src, None, calibration)
     indices = list(range(len(reader))) if episodes is None else list(episodes)
     bad = [i for i in indices if not 0 <= i < len(reader)]
     if bad:

@@ -24,7 +24,7 @@ from r2rdreamer.utils.parallel import one_thread_per_worker, single_threaded
 from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.editing.sampling import PlanFailure, Planner
 from r2rdreamer.editing.source import EditSource
-from r2rdreamer.io import load_calibration, open_dataset
+from r2rdreamer.io import open_source
 from r2rdreamer.augment.render import StageTimes, augmented_id, render_plan
 from r2rdreamer.augment.previews import write_preview
 from r2rdreamer.robot.model import robot_model
@@ -81,8 +81,7 @@ class SourceJobs:
         self.spec, self.times = spec, StageTimes()
         cfg = spec.config
         t0 = time.perf_counter()
-        calibration = load_calibration(Path(spec.calibration)) if spec.calibration else None
-        self.episode = open_dataset(Path(spec.dataset), spec.from_format, calibration).episode(spec.index)
+        self.episode = open_source(Path(spec.dataset), spec.from_format, spec.calibration).episode(spec.index)
         robot = robot_model(self.episode.robot.description, spec.urdf)
         self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format)
         self.cache = ObjectCache(self.run.scratch)

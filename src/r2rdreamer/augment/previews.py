@@ -36,8 +36,9 @@ def write_preview(path: Path, source: Episode, camera: str, plan: EditPlan, epis
 
     def rows():
         for t in range(plan.num_frames):
+            hole_rgb = np.repeat((holes[t] > 0).astype(np.uint8)[..., None] * 255, 3, axis=2)
             panels = [_panel(np.asarray(src_rgb[int(plan.source_frames[t])]), PANEL_HEIGHT, "source"),
-                      _panel(control[t], PANEL_HEIGHT, "control"), _panel(np.repeat((holes[t] > 0).astype(np.uint8)[..., None] * 255, 3, axis=2), PANEL_HEIGHT, "holes"),
+                      _panel(control[t], PANEL_HEIGHT, "control"), _panel(hole_rgb, PANEL_HEIGHT, "holes"),
                       _panel(out[t], PANEL_HEIGHT, "completed")]
             yield np.concatenate(panels, axis=1)
 

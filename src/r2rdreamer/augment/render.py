@@ -3,10 +3,11 @@ complete, one augmented episode at a time.
 
 ``render_plan`` renders one co-edit plan of a source episode into an ``Episode`` (``jobs.py``
 plans and renders many, in one process or several): the completed RGB video at the output
-resolution (and, on request, the control video and hole mask as extra camera streams), the edited joints, EE
-poses and gripper, actions in the source's layout, and provenance (the plan, the seed, the
-config hash, the edited start; the source's own provenance blocks travel unchanged). Frames
-go to a disk-backed store, so memory does not grow with episode length or with ``num``.
+resolution, the edited joints, EE poses and gripper, actions in the source's layout, and
+provenance (the plan, the seed, the config hash, the edited start; the source's own
+provenance blocks travel unchanged). On request also a control episode: the same demo showing
+the control video, with the unknown pixels as its mask. Frames go to a disk-backed store, so
+memory does not grow with episode length or with ``num``.
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from r2rdreamer.core.episode import Episode
-from r2rdreamer.io import FORMATS, DatasetReader, load_calibration, open_dataset, output_format, write_dataset
+from r2rdreamer.io import FORMATS, DatasetReader, output_format, write_dataset
+from r2rdreamer.io import open_source as io_open_source
 from r2rdreamer.io.summary import summarize
 
 
@@ -40,8 +41,8 @@ def _source_options(p: argparse.ArgumentParser) -> None:
 
 
 def open_source(args: argparse.Namespace, path: Path) -> DatasetReader:
-    calibration = load_calibration(args.calibration) if args.calibration else None
-    return open_dataset(path, args.from_format, calibration)
+    """The dataset at ``path`` read with the command's ``--from-format`` and ``--calibration``."""
+    return io_open_source(path, args.from_format, args.calibration)
 
 
 def run_inspect(args: argparse.Namespace) -> int:

@@ -22,7 +22,7 @@ FORMATS = ("lerobot", "hdf5", "folder")
 _READERS = {"lerobot": LeRobotReader, "hdf5": RobomimicReader, "folder": FolderReader}
 
 __all__ = ["FORMATS", "DatasetMeta", "DatasetReader", "detect_format", "load_calibration", "open_dataset",
-           "output_format", "write_dataset"]
+           "open_source", "output_format", "write_dataset"]
 
 
 def detect_format(path: Path) -> str:
@@ -72,3 +72,10 @@ def write_dataset(episodes: Iterable[Episode], path: Path, format: str, overwrit
     if format == "folder":
         return write_folder(episodes, path, overwrite)
     raise InputError(f"unknown format {format!r}; expected one of {FORMATS}", "--format")
+
+
+def open_source(path: Path, format: str | None = None, calibration: Path | str | None = None) -> DatasetReader:
+    """``open_dataset`` with the calibration given as a file (``--calibration``), as every
+    command and the augment pipeline open a source."""
+    return open_dataset(path, format, load_calibration(Path(calibration)) if calibration else None)
+

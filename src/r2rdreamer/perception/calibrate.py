@@ -31,7 +31,7 @@ TRIM_START_M, TRIM_END_M = 0.10, 0.008  # pair distance kept, first and last ite
 RESIDUAL_GATE_M = 0.02  # pairs counted in the reported residual
 HUBER_M = 0.005
 MIN_POINTS = 400  # arm points over all frames below which the extrinsics are not constrained
-WARN_RESIDUAL_M = 0.006  # a median residual above this says the calibration is off
+WARN_RESIDUAL_M = 0.003  # off: true pose + noisy depth leaves 1.5 mm, 2 cm / 2 deg off gives 5.5+ mm
 
 
 @dataclass(frozen=True)
@@ -148,11 +148,11 @@ def refine_extrinsics(episodes: Sequence[Episode], robot, camera: str, frames: i
     K, T0 = first.K, first.T_world_cam[0]
     data = _frames(episodes, camera, robot, frames)
     width = first.image_size[0]
+    depth = float(np.median([np.median(f.depth[f.depth > 0]) for f in data if (f.depth > 0).any()]))
     T = T0.copy()
     for k in range(iterations):
         trim = TRIM_START_M * (TRIM_END_M / TRIM_START_M) ** (k / max(1, iterations - 1))
-        depth = float(np.median([np.median(f.depth[f.depth > 0]) for f in data if (f.depth > 0).any()]))
-        margin = int(np.ceil(trim * K[0, 0] / max(depth, 1e-3))) + 1
+        margin = int(np.ceil(trim * K[0, 0] / max(depth, 1e-3))) + 1  # the trim distance in pixels
         p, m, n, used = _pairs(data, K, T, trim, min(margin, width // 4))
         if len(p) < MIN_POINTS:
             raise InputError(f"the arm is not in view enough to calibrate from ({len(p)} arm points in {len(data)} "
