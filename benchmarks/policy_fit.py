@@ -1,0 +1,106 @@
+"""How closely a trained Diffusion Policy reproduces its training demo, open loop.
+
+The ladder's first rung (L1) rolls the policy out closed loop. When it fails, this tells
+whether the model or the loop is at fault: on the first training episode's own frames (read
+with lerobot's ``LeRobotDataset`` exactly as training read them), it samples action chunks and
+compares them with the demo's, in the policy's normalised units, under the run's own sampler
+and under DDPM with 100 steps. It also feeds the first ``--frames`` frames through
+``select_action`` as ``policy eval`` does and reports how far the commanded end-effector
+positions are from the demo's (metres).
+
+    .venv/bin/python benchmarks/policy_fit.py RUN [--frames 40] [--batch 16] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+
+def sampled_error(policy, pre, batch, scheduler: str | None, steps: int | None, seed: int) -> float:
+    """Mean absolute error of sampled chunks against the demo's (normalised units)."""
+    from diffusers import DDPMScheduler
+    from lerobot.utils.constants import OBS_IMAGES
+
+    cfg = policy.config
+    b = pre(batch)
+    obs = {k: v for k, v in b.items() if k.startswith("observation")}
+    obs[OBS_IMAGES] = torch.stack([obs[k] for k in cfg.image_features], dim=-4)
+    diffusion = policy.diffusion
+    saved = diffusion.noise_scheduler, diffusion.num_inference_steps
+    if scheduler == "DDPM":
+        diffusion.noise_scheduler = DDPMScheduler(num_train_timesteps=cfg.num_train_timesteps,
+                                                  beta_schedule=cfg.beta_schedule, beta_start=cfg.beta_start,
+                                                  beta_end=cfg.beta_end, clip_sample=cfg.clip_sample,
+                                                  prediction_type=cfg.prediction_type)
+        diffusion.num_inference_steps = steps
+    try:
+        torch.manual_seed(seed)
+        with torch.no_grad():
+            act = diffusion.generate_actions(obs)
+    finally:
+        diffusion.noise_scheduler, diffusion.num_inference_steps = saved
+    start = cfg.n_obs_steps - 1
+    target = b["action"][:, start:start + cfg.n_action_steps]
+    return float((act - target).abs().mean()), float(target.abs().mean())
+
+
+def main() -> None:
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from r2rdreamer.core.actions import ActionSpec
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset
+    from r2rdreamer.policy.models import delta_timestamps
+    from r2rdreamer.policy.rollout import load_run
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    policy, pre, post, meta = load_run(args.run)
+    root = Path(meta["dataset"])
+    ep = open_dataset(root).episode(0)
+    actions = PolicyActions.make(ep.action_spec, meta["config"]["rotation"])
+    cfg = policy.config
+    deltas = delta_timestamps(cfg, dict(cfg.input_features), meta["fps"])
+    data = ReencodedDataset(LeRobotDataset(f"local/{root.name}", root=root, delta_timestamps=deltas,
+                                           video_backend="pyav"), actions)
+    batch = next(iter(torch.utils.data.DataLoader(data, batch_size=args.batch, shuffle=False)))
+    own, scale = sampled_error(policy, pre, batch, None, None, args.seed)
+    ddpm, _ = sampled_error(policy, pre, batch, "DDPM", 100, args.seed)
+    print(f"{args.run}: sampled chunks on the first {args.batch} training frames, mean |error| (normalised; the "
+          f"targets' mean |value| is {scale:.2f}): {own:.2f} with the run's sampler ({cfg.noise_scheduler_type} "
+          f"{cfg.num_inference_steps or cfg.num_train_timesteps} steps), {ddpm:.2f} with DDPM 100 steps")
+
+    spec = ActionSpec.from_dict(meta["policy_action_spec"])
+    T_demo, _ = ep.action_spec.decode(ep.actions)
+    torch.manual_seed(args.seed)
+    policy.reset()
+    errors = []
+    for t in range(min(args.frames, ep.num_frames)):
+        img = np.asarray(ep.cameras[meta["camera_key"].removeprefix("observation.images.")].rgb[t])
+        state = np.concatenate([ep.robot.joint_positions[t], [ep.robot.gripper[t]]]).astype(np.float32)
+        obs = {meta["camera_key"]: torch.from_numpy(img).permute(2, 0, 1).float() / 255.0,
+               "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
+        with torch.inference_mode():
+            a = post(policy.select_action(pre(obs)))
+        T, _ = spec.decode(a.reshape(1, -1).cpu().numpy())
+        errors.append(float(np.linalg.norm(T[0][:3, 3] - T_demo[t][:3, 3])))
+    print(f"commanded positions on the demo's first {len(errors)} frames (select_action, as policy eval): "
+          f"{100 * min(errors):.0f}-{100 * max(errors):.0f} cm from the demo's, median {100 * np.median(errors):.0f} cm")
+    print(json.dumps({"run": str(args.run), "sampled_error": round(own, 3), "sampled_error_ddpm100": round(ddpm, 3),
+                      "target_scale": round(scale, 3), "position_error_m": [round(min(errors), 3),
+                      round(float(np.median(errors)), 3), round(max(errors), 3)]}))
+
+
+if __name__ == "__main__":
+    main()
