@@ -8,6 +8,20 @@ from r2rdreamer.completion.base import Completion, NoCompletion
 from r2rdreamer.core.errors import InputError
 
 
+BACKENDS = ("classical", "none", "wan")
+
+
+def _refuse_unknown(name: str) -> None:
+    if name not in BACKENDS:
+        raise InputError(f"unknown completion backend {name!r} ({', '.join(BACKENDS)})", "--completion")
+
+
+def _require_checkpoint(checkpoint: str | None) -> None:
+    if checkpoint is None:
+        raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
+                         "completion.wan.checkpoint)", "--completion")
+
+
 def make_completion(name: str, **options) -> Completion:
     """The backend called ``name``: ``classical`` (CPU, no weights), ``none``, or ``wan`` (the
     learned model; ``checkpoint`` required)."""
@@ -17,17 +31,14 @@ def make_completion(name: str, **options) -> Completion:
         from r2rdreamer.completion.classical import ClassicalCompletion
 
         return ClassicalCompletion(**options)
-    if name == "wan":
-        return _wan(**options)
-    raise InputError(f"unknown completion backend {name!r} (classical, none, wan)", "--completion")
+    _refuse_unknown(name)
+    return _wan(**options)
 
 
 def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift: float = 1.0,
          chunk: int | None = None, color_match: bool = True, device: str = "auto",
          background: bool = True) -> Completion:
-    if checkpoint is None:
-        raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
-                         "completion.wan.checkpoint)", "--completion")
+    _require_checkpoint(checkpoint)
     from r2rdreamer.completion.wan.backend import WanCompletion
     from r2rdreamer.completion.wan.sample import SamplerConfig
 
@@ -50,15 +61,12 @@ def check_completion(name: str, config) -> None:
     """Refuse a backend ``completion_from_config`` would refuse, without building it (no weights
     are read): an unknown name, wan without a checkpoint, a checkpoint folder that is not one,
     a device that is not there."""
-    if name in ("none", "classical"):
-        return
+    _refuse_unknown(name)
     if name != "wan":
-        raise InputError(f"unknown completion backend {name!r} (classical, none, wan)", "--completion")
+        return
     from r2rdreamer.completion.wan.checkpoint import check
     from r2rdreamer.utils.device import pick_device
 
-    if config.wan.checkpoint is None:
-        raise InputError("the wan backend needs a trained checkpoint (--completion-checkpoint DIR or "
-                         "completion.wan.checkpoint)", "--completion")
+    _require_checkpoint(config.wan.checkpoint)
     check(config.wan.checkpoint)
     pick_device(config.wan.device, "completion.wan.device")

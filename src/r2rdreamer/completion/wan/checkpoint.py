@@ -113,16 +113,11 @@ def load(path: Path, device: str = "cpu") -> CompletionModel:
     from r2rdreamer.completion.wan.pretrained import is_pretrained_dir, load_pretrained
 
     path = Path(path)
+    check(path)  # the folder's small files, before any weight is read
     if is_pretrained_dir(path):
         return load_pretrained(path, default_dtype(device))
-    if not (path / META).is_file() or not (path / WEIGHTS).is_file():
-        raise InputError(f"not a completion checkpoint (needs {META} and {WEIGHTS}) nor a diffusers-format Wan "
-                         f"folder (transformer/, vae/, text_encoder/, tokenizer/)", str(path))
     meta = json.loads((path / META).read_text())
     if meta.get("base"):
-        if not is_pretrained_dir(Path(meta["base"])):
-            raise InputError(f"this fine-tune's pretrained base {meta['base']} is not there (move it back or edit "
-                             f"'base')", str(path / META))
         cm = load_pretrained(Path(meta["base"]), default_dtype(device))
         where = str(path / META)
     else:
