@@ -91,7 +91,7 @@ def main() -> None:
             t2 = time.perf_counter()
             meta = json.loads((runs / "run.json").read_text())
             report = json.loads((runs / "eval_source" / "eval.json").read_text())
-            row = {"task": task, "variant": name, "size": size, "config": settings, "successes": report["successes"],
+            row = {"task": task, "variant": name, "size": size, "config": settings, "train_config": meta["config"], "successes": report["successes"],
                    "trials": report["trials"], "stages": report["stages"], "steps": meta["steps"],
                    "epochs": meta["epochs"], "final_loss": meta["final_loss"],
                    "train_s_per_step": round(meta["seconds"] / meta["steps"], 3), "train_s": round(t1 - t0, 1),

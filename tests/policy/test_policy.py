@@ -4,6 +4,8 @@ then rolled out in the simulator on held-out configurations (success is not asse
 
 import json
 
+import numpy as np
+
 from r2rdreamer.cli import main
 
 
@@ -18,6 +20,12 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert config["output_features"]["action"]["shape"] == [10]
     assert len((run / "log.jsonl").read_text().splitlines()) == 3 and (run / "loss.png").is_file()
     assert (run / "policy" / "model.safetensors").is_file()
+    # the normaliser never stretches a range narrower than min_range (a top-down gripper's tilt)
+    from safetensors.numpy import load_file
+
+    norm = load_file(next((run / "policy").glob("policy_preprocessor_*normalizer*.safetensors")))
+    for key in ("action", "observation.state"):
+        assert np.all(norm[f"{key}.max"] - norm[f"{key}.min"] >= 0.01 - 1e-6)
     # what a protocol reports per cell: epochs over the dataset's frames, the final loss
     assert meta["episodes"] >= 1 and meta["frames"] >= meta["episodes"]
     assert meta["epochs"] == round(3 * 8 / meta["frames"], 2) and meta["final_loss"] > 0

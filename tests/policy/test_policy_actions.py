@@ -49,3 +49,23 @@ def test_stats_cover_the_policy_columns_and_identity_passes_through():
     assert same.identity and same.to_policy(np.ones((3, 3))).shape == (3, 3)
     with pytest.raises(InputError, match="columns"):
         acts.to_policy(np.ones((3, 9)))
+
+
+def test_a_dimension_that_barely_moves_is_not_stretched_to_the_whole_range():
+    from r2rdreamer.policy.actions import floor_spread
+
+    rng = np.random.default_rng(3)
+    a = np.stack([rng.uniform(0.3, 0.5, 100), 1e-4 * rng.standard_normal(100), np.full(100, 0.7)], axis=1)
+    stats = {"min": a.min(0), "max": a.max(0), "mean": a.mean(0), "std": a.std(0),
+             "q01": np.quantile(a, 0.01, 0), "q99": np.quantile(a, 0.99, 0), "count": np.array([100])}
+    out = floor_spread(stats, 0.01)
+    np.testing.assert_allclose(out["max"] - out["min"], [stats["max"][0] - stats["min"][0], 0.01, 0.01])
+    np.testing.assert_allclose((out["max"] + out["min"])[1:] / 2, ((stats["max"] + stats["min"]) / 2)[1:])
+    np.testing.assert_array_equal([out["min"][0], out["max"][0], out["std"][0]],
+                                  [stats["min"][0], stats["max"][0], stats["std"][0]])
+    assert np.all(out["std"][1:] == 0.005) and np.all(out["q99"] - out["q01"] >= 0.01 - 1e-12)
+    # the noise of the narrow dimension now normalises to a few hundredths, not to [-1, 1]
+    scaled = 2 * (a[:, 1] - out["min"][1]) / (out["max"][1] - out["min"][1]) - 1
+    assert np.abs(scaled).max() < 0.1
+    assert floor_spread(stats, 0.0)["min"] is stats["min"] or np.array_equal(floor_spread(stats, 0.0)["min"],
+                                                                             stats["min"])

@@ -91,3 +91,34 @@ class ReencodedDataset:
         item = self.base[i]
         item["action"] = torch.from_numpy(self.actions.to_policy(item["action"].numpy()))
         return item
+
+
+def floor_spread(stats: dict[str, np.ndarray], min_range: float) -> dict[str, np.ndarray]:
+    """Normalisation statistics with every dimension's spread raised to at least ``min_range``.
+
+    lerobot's min-max normaliser maps each dimension's [min, max] to [-1, 1] however narrow it
+    is. A dimension that barely moves in the data (a top-down gripper's tilt in rot6d: a range of
+    1e-4) then becomes numerical noise stretched to [-1, 1]: the diffusion loss is dominated by
+    targets nothing can predict, and for the state a rollout's tiny deviation becomes an input
+    far outside the training range. As Diffusion Policy's own normaliser does for such
+    dimensions, they are not stretched: [min, max] is widened about its centre to ``min_range``
+    (in the dimension's units: m, rad, unitless rot6d, gripper 0..1), the std raised to
+    ``min_range / 2`` and the quantiles kept inside the widened range. Wider dimensions are
+    unchanged. ``stats``: lerobot's per-feature stats (``min``, ``max``, ``mean``, ``std``,
+    optional ``q01``..``q99``), each ``(D,)``."""
+    if min_range <= 0:
+        return dict(stats)
+    out = {k: np.asarray(v, dtype=np.float64).copy() for k, v in stats.items()}
+    lo, hi = out["min"], out["max"]
+    narrow = (hi - lo) < min_range
+    centre = (lo + hi) / 2
+    lo[narrow], hi[narrow] = centre[narrow] - min_range / 2, centre[narrow] + min_range / 2
+    if "std" in out:
+        out["std"] = np.maximum(out["std"], min_range / 2)
+    qs = sorted(k for k in out if k.startswith("q") and k[1:].isdigit())
+    if len(qs) >= 2:  # the outer quantiles span the floor too (lerobot's quantile normalisers)
+        a, b = out[qs[0]], out[qs[-1]]
+        thin = (b - a) < min_range
+        mid = (a + b) / 2
+        a[thin], b[thin] = mid[thin] - min_range / 2, mid[thin] + min_range / 2
+    return out

@@ -44,6 +44,9 @@ class PolicyTrainConfig:
             policy (Diffusion Policy evaluates its EMA weights); ``None``: the last weights.
         lr_schedule: ``constant``, or ``cosine`` (lerobot's Diffusion Policy schedule: linear
             warm-up over ``warmup_steps``, then a cosine decay to 0 at the last step).
+        min_range: the narrowest range the normaliser stretches to [-1, 1], per state and action
+            dimension, in its units (``r2rdreamer.policy.actions.floor_spread``): narrower ones
+            (a top-down gripper's tilt) are widened to it instead of blown up; 0 turns it off.
     """
 
     preset: str = "cpu"
@@ -62,12 +65,15 @@ class PolicyTrainConfig:
     ema: float | None = None
     lr_schedule: str = "constant"
     warmup_steps: int = 500
+    min_range: float = 0.01
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         if self.steps < 1 or self.batch < 1 or self.save_every < 1:
             raise ValueError("steps, batch and save_every must be >= 1")
+        if self.min_range < 0:
+            raise ValueError(f"min_range must be >= 0, got {self.min_range}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:
             raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
         if self.lr_schedule not in ("constant", "cosine"):

@@ -26,7 +26,7 @@ import torch
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.utils.device import pick_device
 from r2rdreamer.utils.plots import loss_plot
-from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, read_actions
+from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, floor_spread, read_actions
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
 from r2rdreamer.policy.models import build_policy, delta_timestamps
@@ -84,6 +84,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
+    stats.update({k: floor_spread(stats[k], config.min_range) for k in (STATE_KEY, "action")})
     built = build_policy(config, inputs, outputs, image_hw, stats, device)
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
