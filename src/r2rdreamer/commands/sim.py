@@ -26,10 +26,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of recorded frames")
     p.add_argument("--cameras", default="front", help="comma-separated: front, side, high, low")
-    p.add_argument("--noise", action="store_true", help="RealSense-like depth noise and dropout")
-    p.add_argument("--calibration-error", default=None, metavar="METRES,DEGREES",
-                   help="state camera poses off by this translation and rotation (a miscalibrated rig; the true "
-                        "poses go to the provenance), e.g. 0.02,2")
+    p.add_argument("--noise", type=float, nargs="?", const=1.0, default=None, metavar="STRENGTH",
+                   help="RealSense-like depth noise and drop-out, STRENGTH times the default (1)")
+    p.add_argument("--calibration-error", default=None, metavar="METRES,DEGREES[,FOCAL_PCT]",
+                   help="state camera poses off by this translation and rotation, and focal lengths off by this "
+                        "percentage (a miscalibrated rig; the true ones go to the provenance), e.g. 0.02,2,1")
+    p.add_argument("--human", type=float, nargs="?", const=1.0, default=None, metavar="STRENGTH",
+                   help="human-like demos: changing pace, pauses, tremor, corrective re-grasps (STRENGTH, default 1)")
+    p.add_argument("--appearance", action="store_true",
+                   help="an arm painted unlike its URDF model and light that changes over the episode")
+    p.add_argument("--realistic", action="store_true",
+                   help="every condition at once: --noise 1 --calibration-error 0.02,2,1 --human 1 --appearance "
+                        "(an option given explicitly sets its own)")
     p.add_argument("--placement", choices=("source", "workspace"), default="source",
                    help="draw the objects in their source regions (default) or anywhere in the workspace")
     p.add_argument("--format", choices=FORMATS, default=None, help="default: lerobot (hdf5 for *.hdf5)")
@@ -55,17 +63,37 @@ def _calibration_error(text: str | None):
     if text is None:
         return None
     try:
-        metres, degrees = (float(v) for v in text.split(","))
+        values = [float(v) for v in text.split(",")]
+        if len(values) not in (2, 3):
+            raise ValueError
     except ValueError:
-        raise InputError(f"expected METRES,DEGREES (e.g. 0.02,2), got {text!r}", "--calibration-error") from None
-    if metres < 0 or degrees < 0:
+        raise InputError(f"expected METRES,DEGREES[,FOCAL_PCT] (e.g. 0.02,2,1), got {text!r}",
+                         "--calibration-error") from None
+    if min(values) < 0:
         raise InputError(f"must be >= 0, got {text!r}", "--calibration-error")
-    return CalibrationError(metres, degrees)
+    return CalibrationError(*values)
+
+
+def conditions(args: argparse.Namespace):
+    """The ``Conditions`` of ``sim record``'s options (``--realistic`` fills the ones not given)."""
+    from r2rdreamer.sim.appearance import Appearance
+    from r2rdreamer.sim.conditions import Conditions
+    from r2rdreamer.sim.human import HumanLike
+    from r2rdreamer.sim.noise import DepthNoise
+
+    base = Conditions.realistic() if args.realistic else Conditions()
+    for name, value in (("--noise", args.noise), ("--human", args.human)):
+        if value is not None and value < 0:
+            raise InputError(f"strength must be >= 0, got {value}", name)
+    return Conditions(
+        noise=DepthNoise.of_strength(args.noise) if args.noise is not None else base.noise,
+        calibration=_calibration_error(args.calibration_error) or base.calibration,
+        human=HumanLike(strength=args.human) if args.human is not None else base.human,
+        appearance=Appearance() if args.appearance else base.appearance)
 
 
 def run_record(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.env import TabletopEnv
-    from r2rdreamer.sim.noise import DepthNoise
     from r2rdreamer.sim.record import record_demos
     from r2rdreamer.sim.tasks import make_task
     from r2rdreamer.sim.world import CAMERAS
@@ -78,7 +106,7 @@ def run_record(args: argparse.Namespace) -> int:
     unknown = [n for n in names if n not in known]
     if unknown or not names:
         raise InputError(f"unknown camera {unknown[0] if unknown else ''!r}; expected some of {sorted(known)}", "--cameras")
-    error = _calibration_error(args.calibration_error)
+    recording = conditions(args)
     fmt = output_format(args.out, args.format)
     check_output_path(args.out, args.overwrite)
     env = TabletopEnv(task, tuple(known[n] for n in names), parse_size(args.size))
@@ -86,8 +114,8 @@ def run_record(args: argparse.Namespace) -> int:
     quiet = args.quiet or not sys.stderr.isatty()
     with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:
         def demos():
-            for ep in record_demos(env, args.episodes, args.seed, DepthNoise() if args.noise else None, failures=failures,
-                                  placement=args.placement, calibration_error=error):
+            for ep in record_demos(env, args.episodes, args.seed, recording, failures=failures,
+                                  placement=args.placement):
                 yield ep
                 bar.update(1)
 

@@ -6,7 +6,7 @@ discontinuities drop out, and so do dark, low-texture surfaces. Missing pixels a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -18,6 +18,19 @@ class DepthNoise:
     edge_dropout: float = 0.6  # probability a discontinuity pixel is missing
     dark_luminance: float = 35.0  # 0..255
     dark_dropout: float = 0.5
+
+    @classmethod
+    def of_strength(cls, strength: float) -> "DepthNoise":
+        """The default noise with its sigma and drop-out probabilities times ``strength``
+        (``sim record --noise STRENGTH``; 1 is a RealSense D435 at arm's length)."""
+        if strength < 0:
+            raise ValueError(f"noise strength must be >= 0, got {strength}")
+        d = cls()
+        return replace(d, sigma_at_1m=d.sigma_at_1m * strength, edge_dropout=min(1.0, d.edge_dropout * strength),
+                       dark_dropout=min(1.0, d.dark_dropout * strength))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
 
     def apply(self, depth: np.ndarray, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Degrade ``depth (H, W)`` metres given the frame's ``rgb (H, W, 3)``; returns a new array."""
@@ -37,11 +50,24 @@ class DepthNoise:
 class CalibrationError:
     """A hand-eye calibration that is off: the dataset states ``T_world_cam`` moved by
     ``translation_m`` (metres, a random direction) and turned by ``rotation_deg`` (degrees, about
-    a random axis through the camera centre) from the true pose the frames are rendered from.
+    a random axis through the camera centre) from the true pose the frames are rendered from,
+    and states a focal length ``focal_pct`` percent off (a random sign; 0: the true ``K``).
     Drawn once per camera from a seed, as a rig is calibrated once."""
 
     translation_m: float = 0.02
     rotation_deg: float = 2.0
+    focal_pct: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def stated_K(self, K: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The stated ``(3, 3)`` intrinsics of a camera whose true ones are ``K``."""
+        out = np.array(K, dtype=np.float64)
+        if self.focal_pct == 0:  # no draw: the poses drawn after it stay those of a pose-only error
+            return out
+        out[[0, 1], [0, 1]] *= 1.0 + np.sign(rng.uniform(-1, 1)) * self.focal_pct / 100.0
+        return out
 
     def stated(self, T_world_cam: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The stated ``(4, 4)`` pose of a camera whose true pose is ``T_world_cam``."""

@@ -15,7 +15,9 @@ from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PAN
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.expert import densify
 from r2rdreamer.core.framestore import FrameStore
-from r2rdreamer.sim.noise import CalibrationError, DepthNoise
+from r2rdreamer.sim.appearance import Lighting, repaint_arm
+from r2rdreamer.sim.conditions import Conditions
+from r2rdreamer.sim.noise import DepthNoise
 from r2rdreamer.sim.provenance import sim_provenance
 from r2rdreamer.sim.world import HOME_Q
 
@@ -37,8 +39,10 @@ def robot_description() -> RobotDescription:
 
 
 def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, store: FrameStore | None,
-                rng: np.random.Generator | None = None, noise: DepthNoise | None = None):
+                rng: np.random.Generator | None = None, noise: DepthNoise | None = None,
+                light=None):
     """Step ``commands (T, 4, 4)`` / ``grippers (T,)``, rendering frame t before command t.
+    ``light``: a callable ``t -> None`` that sets the scene's lighting for frame ``t``.
 
     Returns joints ``(T, 7)``, measured ``T_world_ee (T, 4, 4)``, commanded gripper ``(T,)`` and the
     number of commands whose IK did not converge.
@@ -49,6 +53,8 @@ def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, st
     for t in range(n):
         q[t], ee[t], grip[t] = env.joint_positions(), env.T_world_ee(), current_grip
         if store is not None:
+            if light is not None:
+                light(t)
             for cam, (rgb, depth, labels) in env.observe().items():
                 if noise is not None:
                     depth = noise.apply(depth, rgb, rng)
@@ -63,27 +69,49 @@ def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, st
 
 
 def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str, seed: int, attempt: int = 0,
-                noise: DepthNoise | None = None, q_start: np.ndarray = HOME_Q,
-                stated: dict[str, np.ndarray] | None = None) -> Recording:
-    """Reset to ``poses``, run the scripted expert, and return the recorded episode.
-    ``stated``: per camera, the ``T_world_cam`` the dataset states when it is not the true one
-    (a calibration error; the true poses go to the simulator provenance)."""
+                conditions: Conditions = Conditions(), q_start: np.ndarray = HOME_Q,
+                stated: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> Recording:
+    """Reset to ``poses``, run the scripted expert under ``conditions``, and return the recorded
+    episode. ``stated``: per camera, the ``(K, T_world_cam)`` the dataset states when they are
+    not the true ones (a calibration error; the true ones go to the simulator provenance).
+    Every draw is seeded by ``(seed, attempt)``."""
     task = env.task
     env.reset(poses, q_start)
     start = env.object_poses()
-    commands, grippers = densify(env.T_world_ee(), 0.0, task.expert(start, env.T_world_ee()), task.fps)
+    waypoints = task.expert(start, env.T_world_ee())
+    human = conditions.human
+    if human is not None:
+        waypoints = human.waypoints(waypoints, np.random.default_rng([seed, attempt, 3]))
+    commands, grippers = densify(env.T_world_ee(), 0.0, waypoints, task.fps)
+    if human is not None:
+        commands = human.tremor(commands, np.random.default_rng([seed, attempt, 4]))
     store = FrameStore(list(env.renderers), len(commands), env.size)
     rng = np.random.default_rng([seed, attempt, 1])  # depth noise
-    q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, noise)
+    light = None
+    if conditions.appearance is not None:
+        look, lighting = conditions.appearance, Lighting(env.world.model)
+        repaint_arm(env.world, look.arm_rgba)
+        phase = float(np.random.default_rng([seed, attempt, 5]).uniform(0, 2 * np.pi))
+        light = lambda t: lighting.scale(look.light_scale(t, len(commands), phase))  # noqa: E731
+    try:
+        q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, conditions.noise, light)
+    finally:
+        if light is not None:
+            lighting.scale(1.0)
     ok, reason = env.success()
     spec = ActionSpec()
     stated = stated or {}
-    cameras = {name: CameraStream(name, store.frames(name, "rgb"), cam.K(*env.size), stated.get(name, cam.T_world_cam),
-                                  store.frames(name, "depth"), store.frames(name, "masks"))
-               for name, cam in env.world.cameras.items()}
+    cameras = {}
+    for name, cam in env.world.cameras.items():
+        K, T = stated.get(name, (cam.K(*env.size), cam.T_world_cam))
+        cameras[name] = CameraStream(name, store.frames(name, "rgb"), K, T, store.frames(name, "depth"),
+                                     store.frames(name, "masks"))
     provenance = sim_provenance(task.name, poses, q_start, seed, attempt)
     if stated:
         provenance.extra["sim"]["true_T_world_cam"] = {n: c.T_world_cam.tolist() for n, c in env.world.cameras.items()}
+        provenance.extra["sim"]["true_K"] = {n: c.K(*env.size).tolist() for n, c in env.world.cameras.items()}
+    if not conditions.clean:
+        provenance.extra["sim"]["conditions"] = conditions.to_dict()
     episode = Episode(
         episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,
         robot=RobotStream(robot_description(), q, ee, grip), actions=spec.encode(commands, grippers), action_spec=spec,
@@ -98,9 +126,9 @@ def demo_seed(seed: int, attempt: int, placement: str = "source") -> list[int]:
     return [seed, attempt] if placement == "source" else [seed, attempt, 1]
 
 
-def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None = None,
+def record_demos(env: TabletopEnv, num: int, seed: int, conditions: Conditions = Conditions(),
                  max_attempts: int | None = None, failures: list | None = None,
-                 placement: str = "source", calibration_error: CalibrationError | None = None) -> Iterator[Episode]:
+                 placement: str = "source") -> Iterator[Episode]:
     """Yield ``num`` successful demos from placements seeded by ``(seed, attempt)``, drawn in
     each object's source region (``placement="source"``) or anywhere in its workspace
     (``"workspace"``, see ``Task.sample_poses``). Workspace demos draw from
@@ -109,19 +137,23 @@ def record_demos(env: TabletopEnv, num: int, seed: int, noise: DepthNoise | None
     ``EVALUATION_SEED + i``), whatever ``seed``.
 
     Each episode's frames are released once the consumer asks for the next one. Failed expert
-    runs are skipped and reported in ``failures`` as ``(attempt, reason)``. With
-    ``calibration_error``, every episode states the same wrong camera poses (drawn from
-    ``(seed, 2)``), as one miscalibrated rig would.
+    runs are skipped and reported in ``failures`` as ``(attempt, reason)``. With a calibration
+    error in ``conditions``, every episode states the same wrong camera poses and focal lengths
+    (drawn from ``(seed, 2)``), as one miscalibrated rig would.
     """
     stated = None
-    if calibration_error is not None:
+    error = conditions.calibration
+    if error is not None:
         rng = np.random.default_rng([seed, 2])
-        stated = {n: calibration_error.stated(c.T_world_cam, rng) for n, c in env.world.cameras.items()}
+        stated = {}
+        for n, c in env.world.cameras.items():
+            T = error.stated(c.T_world_cam, rng)
+            stated[n] = (error.stated_K(c.K(*env.size), rng), T)
     done, attempt = 0, 0
     max_attempts = max_attempts or 3 * num
     while done < num and attempt < max_attempts:
         poses = env.task.sample_poses(np.random.default_rng(demo_seed(seed, attempt, placement)), placement)
-        rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, noise, stated=stated)
+        rec = record_demo(env, poses, f"episode_{done:06d}", seed, attempt, conditions, stated=stated)
         try:
             if rec.success:
                 yield rec.episode
