@@ -94,9 +94,17 @@ def test_sim_record_realistic_states_its_conditions_and_refuses_bad_strengths(tm
     assert sim["conditions"]["human"]["strength"] == 0.5 and sim["conditions"]["appearance"] is not None
     assert sim["conditions"]["noise"] == DepthNoise().to_dict()
     assert sim["conditions"]["calibration"] == {"translation_m": 0.02, "rotation_deg": 2.0, "focal_pct": 1.0}
-    true_K, K = np.array(sim["true_K"]["front"]), np.asarray(ep.cameras["front"].K)
-    assert abs(abs(K[0, 0] / true_K[0, 0] - 1) - 0.01) < 1e-6
+    K = np.asarray(ep.cameras["front"].K)
+    true_f = 0.5 * 48 / np.tan(np.deg2rad(sim["true_fovy_deg"]["front"]) / 2)
+    assert abs(abs(K[0, 0] / true_f - 1) - 0.01) < 1e-6 and 0 <= sim["light_phase"] < 2 * np.pi
     assert (np.asarray(ep.cameras["front"].depth[5]) == 0).mean() > 0.01  # drop-out
+    # the judge films the replay with the true camera, arm colour and light: the source comes back
+    assert main(["sim", "replay", str(out), "--render", str(tmp_path / "truth"), "--out", str(tmp_path / "r.json"),
+                 "--quiet"]) == 0
+    truth = open_dataset(tmp_path / "truth").episode(0).cameras["front"].rgb
+    src = ep.cameras["front"].rgb
+    err = [np.abs(np.asarray(truth[t], float) - np.asarray(src[t], float)).mean() for t in (0, 20, 40)]
+    assert max(err) < 4.0, err
     clean = tmp_path / "clean"
     assert main(["sim", "record", "--task", "build_bridge", "--episodes", "1", "--seed", "1", "--out", str(clean),
                  "--size", "64x48", "--quiet"]) == 0

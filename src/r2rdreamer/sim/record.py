@@ -109,9 +109,11 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
     provenance = sim_provenance(task.name, poses, q_start, seed, attempt)
     if stated:
         provenance.extra["sim"]["true_T_world_cam"] = {n: c.T_world_cam.tolist() for n, c in env.world.cameras.items()}
-        provenance.extra["sim"]["true_K"] = {n: c.K(*env.size).tolist() for n, c in env.world.cameras.items()}
+        provenance.extra["sim"]["true_fovy_deg"] = {n: c.fovy_deg for n, c in env.world.cameras.items()}
     if not conditions.clean:
         provenance.extra["sim"]["conditions"] = conditions.to_dict()
+    if light is not None:
+        provenance.extra["sim"]["light_phase"] = phase
     episode = Episode(
         episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,
         robot=RobotStream(robot_description(), q, ee, grip), actions=spec.encode(commands, grippers), action_spec=spec,

@@ -9,6 +9,7 @@ import numpy as np
 
 from r2rdreamer.core.episode import CameraStream, Episode, RobotStream
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.sim.appearance import Appearance, Lighting, repaint_arm
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.provenance import StartState, start_state
 from r2rdreamer.core.framestore import FrameStore
@@ -40,27 +41,57 @@ def check_replayable(episode: Episode) -> StartState:
     return start
 
 
+def true_cameras(episode: Episode) -> tuple[CameraSpec, ...]:
+    """The simulator cameras that film ``episode``: its stated calibration, or the true poses and
+    fields of view a recording with a calibration error keeps in its provenance (what a real
+    camera sees is the true one, whatever the dataset states)."""
+    sim = episode.provenance.extra.get("sim", {}) if episode.provenance else {}
+    poses, fovys = sim.get("true_T_world_cam", {}), sim.get("true_fovy_deg", {})
+    out = []
+    for c in episode.cameras.values():
+        spec = CameraSpec.from_calibration(c.name, c.K, c.T_world_cam[0], c.image_size)
+        if c.name in poses:
+            spec = CameraSpec(c.name, np.asarray(poses[c.name], dtype=np.float64), fovys.get(c.name, spec.fovy_deg))
+        out.append(spec)
+    return tuple(out)
+
+
+def recorded_appearance(episode: Episode) -> tuple[Appearance | None, float]:
+    """The arm colour and light drift a source was recorded with (``sim record --appearance``),
+    and the drift's phase; an augmented episode keeps its source's."""
+    sim = episode.provenance.extra.get("sim", {}) if episode.provenance else {}
+    look = (sim.get("conditions") or {}).get("appearance")
+    if look is None:
+        return None, 0.0
+    return Appearance(**{**look, "arm_rgba": tuple(look["arm_rgba"])}), float(sim.get("light_phase", 0.0))
+
+
 class Judge:
-    """Replays episodes; keeps one simulator per (task, cameras, image size)."""
+    """Replays episodes; keeps one simulator per (task, cameras, image size, arm colour)."""
 
     def __init__(self) -> None:
         self._envs: dict[tuple, TabletopEnv] = {}
 
     def env(self, task_name: str, episode: Episode | None) -> TabletopEnv:
         cameras: tuple[CameraSpec, ...] = ()
-        size = None
+        size, look = None, None
         if episode is not None:
-            cams = list(episode.cameras.values())
-            size = cams[0].image_size
-            cameras = tuple(CameraSpec.from_calibration(c.name, c.K, c.T_world_cam[0], c.image_size) for c in cams)
-        key = (task_name, size, tuple((c.name, c.T_world_cam.tobytes(), c.fovy_deg) for c in cameras))
+            size = next(iter(episode.cameras.values())).image_size
+            cameras = true_cameras(episode)
+            look = recorded_appearance(episode)[0]
+        key = (task_name, size, tuple((c.name, c.T_world_cam.tobytes(), c.fovy_deg) for c in cameras),
+               look.arm_rgba if look else None)
         if key not in self._envs:
             task = make_task(task_name)
-            self._envs[key] = TabletopEnv(task, cameras, size) if cameras else TabletopEnv(task, size=None)
+            env = TabletopEnv(task, cameras, size) if cameras else TabletopEnv(task, size=None)
+            if look is not None:
+                repaint_arm(env.world, look.arm_rgba)
+            self._envs[key] = env
         return self._envs[key]
 
     def replay(self, episode: Episode, render: bool = False) -> tuple[ReplayResult, Episode | None, FrameStore | None]:
-        """Run ``episode``'s actions; with ``render`` also return the ground-truth frames as an episode."""
+        """Run ``episode``'s actions; with ``render`` also return the ground-truth frames as an
+        episode, filmed by the true cameras under the source's recorded appearance."""
         start = check_replayable(episode)
         if render and any(not c.has_calibration or not c.is_static for c in episode.cameras.values()):
             raise InputError("rendering ground truth needs static, calibrated cameras", f"episode {episode.episode_id}")
@@ -71,7 +102,17 @@ class Judge:
             raise InputError(f"no initial pose for object {missing[0]!r}", f"episode {episode.episode_id}: provenance")
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
-        q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store)
+        light = None
+        look, phase = recorded_appearance(episode)
+        if render and look is not None:
+            lighting = Lighting(env.world.model)
+            light = lambda t: lighting.scale(look.light_scale(t, len(commands), phase))  # noqa: E731
+        try:
+            q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store,
+                                                                     light)
+        finally:
+            if light is not None:
+                lighting.scale(1.0)
         result = ReplayResult(episode.episode_id, start.task, ok, reason, ik_failures, stages)
         truth = None
         if store is not None:
@@ -80,11 +121,10 @@ class Judge:
             truth = replace(episode, cameras=cameras, robot=RobotStream(episode.robot.description, q, ee, grip))
         return result, truth, store
 
-
     def _run(self, env: TabletopEnv, poses: dict[str, np.ndarray], q_start: np.ndarray, commands: np.ndarray,
-             grippers: np.ndarray, store: FrameStore | None):
+             grippers: np.ndarray, store: FrameStore | None, light=None):
         env.reset(poses, q_start)
-        q, ee, grip, ik_failures = run_episode(env, commands, grippers, store)
+        q, ee, grip, ik_failures = run_episode(env, commands, grippers, store, light=light)
         ok, reason = env.success()
         stages = tuple(name for name, holds in env.stages().items() if holds)
         return q, ee, grip, ok, reason, ik_failures, stages
