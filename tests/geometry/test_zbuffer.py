@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from r2rdreamer.geometry.camera import depth_to_points, intrinsics_from_fovy
 from r2rdreamer.geometry.zbuffer import disc_offsets, splat
@@ -86,3 +87,39 @@ def test_sample_spacing_closes_sparse_surfaces_near_the_camera_only():
             assert plain[square].mean() < 0.6 and spaced[square].mean() > 0.97
         else:  # far away the samples are denser than pixels: no disc grows
             np.testing.assert_array_equal(spaced, plain)
+
+
+def test_each_point_covers_in_the_target_what_its_source_pixel_covered():
+    """A surface lifted from a camera's pixels (one point per pixel) and seen again from twice
+    as close: one pixel per point leaves three in four pixels empty; each point's own footprint
+    (its source pixel's size, source depth / focal) closes it without growing the silhouette
+    past a pixel, and seen from where it was lifted it renders exactly as one pixel per point."""
+    f, z_src = K[0, 0], 2.0
+    u, v = np.meshgrid(np.arange(20, 60), np.arange(15, 45))
+    src = np.column_stack([(u.ravel() - K[0, 2]) / f * z_src, (v.ravel() - K[1, 2]) / f * z_src,
+                           np.full(u.size, z_src)])
+    spacing = src[:, 2] / f
+    colors = np.random.default_rng(3).integers(0, 255, (len(src), 3))
+    same = splat(src, K, (W, H), colors, spacing=spacing)
+    plain = splat(src, K, (W, H), colors)
+    np.testing.assert_array_equal(same.rgb, plain.rgb)
+    np.testing.assert_array_equal(same.hit, plain.hit)
+    closer = src * [1, 1, 0.5]  # the surface moved to half the distance
+    ideal = splat(closer, K, (W, H), radius=1).hit  # a disc at every point: the silhouette + 1 px
+    dense = splat(closer, K, (W, H), spacing=spacing).hit
+    sparse = splat(closer, K, (W, H)).hit
+    inside = _eroded(dense)
+    assert sparse[inside].mean() < 0.35 and dense[inside].mean() == 1.0
+    assert dense.sum() <= ideal.sum() and dense.sum() >= 0.95 * ideal.sum()
+    with pytest.raises(ValueError, match="spacing"):
+        splat(src, K, (W, H), spacing=np.ones(3))
+
+
+def _eroded(mask: np.ndarray) -> np.ndarray:
+    """``mask`` eroded by one pixel (4-neighbourhood)."""
+    out = mask.copy()
+    out[1:] &= mask[:-1]
+    out[:-1] &= mask[1:]
+    out[:, 1:] &= mask[:, :-1]
+    out[:, :-1] &= mask[:, 1:]
+    return out

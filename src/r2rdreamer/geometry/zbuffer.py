@@ -49,17 +49,19 @@ class Splatted:
 
 @numba.njit(cache=True, nogil=True)
 def _zbuffer(p: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float, fy: float, cx: float, cy: float,
-             offsets: np.ndarray, spill: np.ndarray, disc_sizes: np.ndarray, radius: int, spacing: float,
+             offsets: np.ndarray, spill: np.ndarray, disc_sizes: np.ndarray, radius: int, spacing: np.ndarray,
              spill_penalty: float, near: float, w: int, h: int, score: np.ndarray, z_own: np.ndarray) -> np.ndarray:
     """Flat ``(w * h,)`` index of the nearest point per pixel (-1 = none or an earlier layer);
     at equal score the later point wins. Points are mapped by ``R p + t`` into the camera
     first. Each covers its rounded projection plus the first ``disc_sizes[r]`` of ``offsets``
     (pixels, sorted by distance) for a disc of radius ``r``: ``radius``, or more when
-    ``spacing`` (m) spans more than the disc at the point's depth. Off its own pixel a point
+    ``spacing`` (m; ``(1,)`` for every point or ``(N,)`` per point) spans more than the disc
+    at the point's depth. Off its own pixel a point
     competes at a score raised by ``spill_penalty * spill`` (relative). ``score`` (the running
     z-test buffer, inf = empty) and ``z_own`` (the winner's own z) are updated in place."""
     index = np.full(w * h, -1, np.int64)
     r_max = disc_sizes.shape[0] - 1
+    per_point = spacing.shape[0] > 1
     for i in range(p.shape[0]):
         x = R[0, 0] * p[i, 0] + R[0, 1] * p[i, 1] + R[0, 2] * p[i, 2] + t[0]
         y = R[1, 0] * p[i, 0] + R[1, 1] * p[i, 1] + R[1, 2] * p[i, 2] + t[1]
@@ -69,8 +71,9 @@ def _zbuffer(p: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float, fy: float, 
         u0 = int(np.rint(x / z * fx + cx))
         v0 = int(np.rint(y / z * fy + cy))
         r = radius
-        if spacing > 0.0:
-            r = max(r, min(r_max, int(np.ceil(0.5 * (spacing * fx / z - 1.0)))))
+        s = spacing[i] if per_point else spacing[0]
+        if s > 0.0:
+            r = max(r, min(r_max, int(np.ceil(0.5 * (s * fx / z - 1.0) - 1e-6))))  # 1e-6: a pixel seen as it was stays one
         for k in range(disc_sizes[r]):
             u, v = u0 + offsets[k, 0], v0 + offsets[k, 1]
             if 0 <= u < w and 0 <= v < h:
@@ -119,7 +122,7 @@ def _discs(r_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def splat(points: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.ndarray | None = None,
           labels: np.ndarray | None = None, radius: int = 0, near: float = 1e-3,
           spill_penalty: float = 0.02, T_cam_points: np.ndarray | None = None,
-          over: Splatted | None = None, spacing: float = 0.0) -> Splatted:
+          over: Splatted | None = None, spacing: float | np.ndarray = 0.0) -> Splatted:
     """Render points into a camera with a z-buffer.
 
     Args:
@@ -139,7 +142,10 @@ def splat(points: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.n
         spacing: typical distance between neighbouring surface samples (m), e.g. of a
             robot's mesh samples; each point then covers at least the disc its spacing spans
             at its depth (up to ``MAX_ADAPTIVE_RADIUS`` px), so sparse samples close up near
-            the camera without growing far away. 0 = off.
+            the camera without growing far away. 0 = off. An ``(N,)`` array gives each point
+            its own footprint, e.g. the size of the source pixel it was lifted from
+            (source depth / source focal length), so a point covers in the target what its
+            pixel covered in the source.
     """
     points = np.asarray(points)
     if points.dtype not in (np.float32, np.float64):
@@ -161,10 +167,13 @@ def splat(points: np.ndarray, K: np.ndarray, size: tuple[int, int], colors: np.n
             raise ValueError(f"layer {over.depth.shape} differs from size {(h, w)}")
         score, depth = over.score.reshape(-1).copy(), over.depth.reshape(-1).copy()
         rgb, label = over.rgb.reshape(-1, 3).copy(), over.label.reshape(-1).copy()
-    offsets, spill, sizes = _discs(max(int(radius), MAX_ADAPTIVE_RADIUS if spacing > 0 else 0))
+    spacing = np.ascontiguousarray(np.atleast_1d(np.asarray(spacing, np.float64)))
+    if spacing.ndim != 1 or (len(spacing) != 1 and len(spacing) != n):
+        raise ValueError(f"spacing must be a number or ({n},), got {spacing.shape}")
+    offsets, spill, sizes = _discs(max(int(radius), MAX_ADAPTIVE_RADIUS if (spacing > 0).any() else 0))
     flat_index = _zbuffer(np.ascontiguousarray(points), np.ascontiguousarray(T[:3, :3]), T[:3, 3].copy(),
                           float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), offsets, spill, sizes,
-                          int(radius), float(spacing), float(spill_penalty), float(near), w, h, score, depth)
+                          int(radius), spacing, float(spill_penalty), float(near), w, h, score, depth)
     _gather(flat_index, colors, labels, rgb, label)
     return Splatted(rgb.reshape(h, w, 3), depth.reshape(h, w), label.reshape(h, w), flat_index.reshape(h, w),
                     score.reshape(h, w))

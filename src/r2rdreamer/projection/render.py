@@ -54,11 +54,14 @@ class ProjectionConfig:
 
 @dataclass(frozen=True)
 class EditedObject:
-    """An object's edited points, colours and backside proxy, all in the world frame."""
+    """An object's edited points, colours and backside proxy, all in the world frame, and each
+    point's footprint ``spacing (N,)`` (m: the size of the source pixel it was lifted from;
+    None = one pixel), so a point seen from closer than its source view still covers its area."""
 
     points: np.ndarray  # (N, 3)
     colors: np.ndarray  # (N, 3) uint8
     proxy: np.ndarray  # (N, 3)
+    spacing: np.ndarray | None = None  # (N,)
 
 
 @dataclass(frozen=True)
@@ -151,9 +154,11 @@ def project_frame(objects: dict[int, EditedObject], robot: RobotPoints, environm
                   T_cam_points=T_cam_world, over=environment, spacing=robot.spacing)
     if objects:
         parts = [(o.points, o.colors, np.full(len(o.points), k, np.int32)) for k, o in objects.items()]
+        spacing = np.concatenate([o.spacing if o.spacing is not None else np.zeros(len(o.points))
+                                  for o in objects.values()])
         scene = splat(np.concatenate([p for p, _, _ in parts]), K, size, np.concatenate([c for _, c, _ in parts]),
                       np.concatenate([lab for _, _, lab in parts]), radius=config.splat_radius,
-                      T_cam_points=T_cam_world, over=scene)
+                      T_cam_points=T_cam_world, over=scene, spacing=spacing)
     holes = scene.label == ROBOT_UNSEEN
     for k, obj in objects.items() if config.occlusion else ():
         if not len(obj.points):

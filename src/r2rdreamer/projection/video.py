@@ -18,6 +18,7 @@ import numpy as np
 import cv2
 
 from r2rdreamer.geometry.camera import TargetCamera, scaled_intrinsics, transform_points
+from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.geometry.zbuffer import Splatted
 from r2rdreamer.projection.occlusion import backside_proxy
 from r2rdreamer.projection.render import (ENVIRONMENT, ControlFrame, EditedObject, ProjectionConfig, RobotPoints,
@@ -119,17 +120,21 @@ class ControlVideo:
 
     def objects(self, t: int, lifted: dict[int, PointSet], edit: FrameEdit) -> dict[int, EditedObject]:
         """The objects lifted at source frame ``t`` with their backside proxies (built before
-        the edit, along the source rays), moved by the edit's transforms."""
-        eye = self.source.T_world_cam(t)[:3, 3]
+        the edit, along the source rays), moved by the edit's transforms. Each point's footprint
+        is its source pixel's size (source depth / focal length): rendered from closer than the
+        source saw it, a point covers the disc that pixel spans there instead of one pixel."""
+        T_world_src = self.source.T_world_cam(t)
+        eye, focal = T_world_src[:3, 3], float(self.source.K[0, 0])
+        T_src_world = invert(T_world_src)
         out = {}
         for k, obj in lifted.items():
-            proxy = backside_proxy(obj.points, eye, self.config.delta, self.config.camvis_radius,
-                                   float(self.source.K[0, 0]))
+            proxy = backside_proxy(obj.points, eye, self.config.delta, self.config.camvis_radius, focal)
+            spacing = transform_points(T_src_world, obj.points)[:, 2] / focal
             T = edit.object_transforms.get(k)
             if T is not None:
-                out[k] = EditedObject(transform_points(T, obj.points), obj.colors, transform_points(T, proxy))
+                out[k] = EditedObject(transform_points(T, obj.points), obj.colors, transform_points(T, proxy), spacing)
             else:
-                out[k] = EditedObject(obj.points, obj.colors, proxy)
+                out[k] = EditedObject(obj.points, obj.colors, proxy, spacing)
         return out
 
     def unmoved(self, edit: FrameEdit) -> bool:
