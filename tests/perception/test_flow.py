@@ -98,3 +98,29 @@ def test_a_box_grabcut_cannot_run_in_is_refused_not_taken_as_the_mask():
     mask = prompt_mask(ObjectPrompt(1, "a", 0, box=(10, 10, 40, 40)), rgb, None)  # a box inside runs
     assert mask[15:35, 15:35].mean() > 0.9 and mask.sum() < 1.5 * 400
 
+
+
+def test_a_box_prompt_with_depth_keeps_what_stands_above_the_table(sim_demo):
+    """A white box on a light table: GrabCut alone keeps its lit top and drops the shaded sides;
+    the support surface fitted around the box puts them back (and the table pixels in the box out)."""
+    from r2rdreamer.perception.initial import prompt_mask, support_height
+
+    episode, _ = sim_demo
+    cam = episode.cameras["front"]
+    rgb, depth, truth = np.asarray(cam.rgb[0]), np.asarray(cam.depth[0]), cam.mask(0)
+    gains = []
+    for i in episode.object_names:
+        ys, xs = np.nonzero(truth == i)
+        box = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+        height = support_height(depth, cam.K, box)
+        table = (truth == 0) & (depth > 0)
+        table[:, :box[0] - 10] = table[:, box[2] + 10:] = False
+        assert np.nanmedian(np.abs(height[table])) < 0.003  # the table is the surface it found
+        ious = []
+        for K in (cam.K, None):  # with the support surface, and colour alone
+            mask = prompt_mask(ObjectPrompt(i, "o", 0, box=box), rgb, depth, K=K)
+            ious.append((mask & (truth == i)).sum() / (mask | (truth == i)).sum())
+        assert ious[0] > 0.85 and ious[0] >= ious[1] - 0.02, (i, ious)
+        gains.append(ious[0] - ious[1])
+    assert max(gains) > 0.1, gains  # what depth fixes: a box whose shaded side GrabCut dropped
+    assert support_height(np.zeros_like(depth), cam.K, box) is None  # no depth around: colour alone

@@ -92,7 +92,7 @@ class FlowSegmenter(Segmenter):
             else:
                 labels, conf = self._step(video, prev, t, tracks, labels, rgb, depth, robot, background, dis, rng)
             for p in session.prompts.get(t, []):  # (re-)anchor the prompted objects here
-                mask = prompt_mask(p, rgb, depth, f"prompt for {p.name!r} on frame {t}")
+                mask = prompt_mask(p, rgb, depth, f"prompt for {p.name!r} on frame {t}", K=video.K, exclude=robot)
                 labels[labels == p.object_id] = 0
                 labels[mask] = p.object_id
                 tracks[p.object_id] = self._template(video, t, mask & ~robot, rgb, depth)
