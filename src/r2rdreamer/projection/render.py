@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numba
 import numpy as np
 
@@ -135,6 +136,34 @@ class RobotPoints:
         return labels
 
 
+def _inside_silhouettes(scene: Splatted, under: Splatted, points: np.ndarray, spacing: np.ndarray, K: np.ndarray,
+                        T_cam_world: np.ndarray, size: tuple[int, int], radius: int) -> Splatted:
+    """``scene`` where the objects' footprint discs stay inside the objects' silhouettes: the
+    pixels their points hit one each (at ``radius``), closed over the widest spacing of the
+    points in the image. Closing fills the gaps between magnified points without growing an
+    outline, so a disc that spilled past the silhouette gives its pixel back to ``under`` (the
+    layer the objects were rendered over)."""
+    exact = splat(points, K, size, radius=radius, T_cam_points=T_cam_world).hit
+    z = transform_points(T_cam_world, points)[:, 2]
+    front = z > 1e-3
+    if not front.any():
+        return scene
+    pitch = float((spacing[front] * K[0, 0] / z[front]).max())  # the widest point spacing, px
+    if pitch <= 1.0 + 1e-6:
+        return scene
+    k = 2 * int(min(8, np.ceil(pitch / 2))) + 1  # odd (centred); closes gaps up to the pitch, diagonal ones too
+    inside = cv2.morphologyEx(exact.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8)).astype(bool)
+    spilled = (scene.label >= 1) & ~inside
+    if not spilled.any():
+        return scene
+
+    def pick(a, b):
+        return np.where(spilled if a.ndim == 2 else spilled[..., None], b, a)
+
+    return Splatted(pick(scene.rgb, under.rgb), pick(scene.depth, under.depth), pick(scene.label, under.label),
+                    pick(scene.index, np.full_like(scene.index, -1)), pick(scene.score, under.score))
+
+
 def render_environment(points: np.ndarray, colors: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray,
                        size: tuple[int, int], config: ProjectionConfig = ProjectionConfig()) -> Splatted:
     """The environment layer: world-frame ``points (N, 3)`` and ``colors (N, 3)`` rendered into the
@@ -156,9 +185,13 @@ def project_frame(objects: dict[int, EditedObject], robot: RobotPoints, environm
         parts = [(o.points, o.colors, np.full(len(o.points), k, np.int32)) for k, o in objects.items()]
         spacing = np.concatenate([o.spacing if o.spacing is not None else np.zeros(len(o.points))
                                   for o in objects.values()])
-        scene = splat(np.concatenate([p for p, _, _ in parts]), K, size, np.concatenate([c for _, c, _ in parts]),
+        points = np.concatenate([p for p, _, _ in parts])
+        under = scene
+        scene = splat(points, K, size, np.concatenate([c for _, c, _ in parts]),
                       np.concatenate([lab for _, _, lab in parts]), radius=config.splat_radius,
                       T_cam_points=T_cam_world, over=scene, spacing=spacing)
+        if spacing.any():
+            scene = _inside_silhouettes(scene, under, points, spacing, K, T_cam_world, size, config.splat_radius)
     holes = scene.label == ROBOT_UNSEEN
     for k, obj in objects.items() if config.occlusion else ():
         if not len(obj.points):
