@@ -29,10 +29,12 @@ from r2rdreamer.utils.plots import loss_plot
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, floor_spread, read_actions
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
+from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
 
 IMAGE_PREFIX = "observation.images."
 STATE_KEY = "observation.state"
+FRAMES_DIR = ".frames"  # the decoded-frame cache, inside the run's staging folder while training
 
 
 def _features(root: Path, camera: str | None):
@@ -89,13 +91,14 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
     deltas = delta_timestamps(policy.config, inputs, fps)
-    data = ReencodedDataset(LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas,
-                                           video_backend="pyav"), actions)
-    loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
-                                         generator=torch.Generator().manual_seed(config.seed), num_workers=0)
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
+    base = LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas, video_backend="pyav")
+    FrameCache(base, tmp / FRAMES_DIR, keys={key}).install()  # the camera's video decoded once, not per sample
+    data = ReencodedDataset(base, actions)
+    loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
+                                         generator=torch.Generator().manual_seed(config.seed), num_workers=0)
     losses: list[float] = []
     schedule = lr_schedule(opt, config)
     ema = WeightAverage(policy, config.ema) if config.ema else None
@@ -143,5 +146,6 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
     loss_plot(losses, tmp / "loss.png")
+    shutil.rmtree(tmp / FRAMES_DIR)
     tmp.rename(out)
     return out
