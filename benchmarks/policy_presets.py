@@ -18,14 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import yaml
 
-EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+from _run import run  # benchmarks/ is on the path when run as a script
+
 # name -> PolicyTrainConfig mapping, plus ``size``: the demo's image size (default --size)
 DDPM = {"noise_scheduler_type": "DDPM", "num_inference_steps": 100}
 VARIANTS: dict[str, dict] = {
@@ -37,14 +36,6 @@ VARIANTS: dict[str, dict] = {
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
 }
-
-
-def run(log: list[str], *args: str) -> str:
-    log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
-    done = subprocess.run([EXE, *args], capture_output=True, text=True)
-    if done.returncode:
-        raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
-    return done.stdout
 
 
 def main() -> None:

@@ -27,16 +27,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import subprocess
-import sys
+import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+from _run import run  # benchmarks/ is on the path when run as a script
+
 TASKS = ("pot_food", "hang_cup", "build_bridge", "cover_object")
 CALIBRATION_ERROR = "0.02,2,1"
 CONDITIONS: dict[str, list[str]] = {
@@ -48,14 +47,6 @@ CONDITIONS: dict[str, list[str]] = {
     "all": ["--realistic"],
     "all+calibrate": ["--realistic"],
 }
-
-
-def run(log: list[str], *args: str) -> str:
-    log.append(" ".join(["r2rdreamer", *map(shlex.quote, args)]))
-    done = subprocess.run([EXE, *args], capture_output=True, text=True)
-    if done.returncode:
-        raise RuntimeError(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
-    return done.stdout
 
 
 def box_prompts(src: Path, out: Path) -> None:
@@ -146,7 +137,7 @@ def main() -> None:
                 continue
             root = args.out / task / condition.replace("+", "_")
             if root.exists():
-                subprocess.run(["rm", "-rf", str(root)], check=True)
+                shutil.rmtree(root)
             root.mkdir(parents=True)
             try:
                 row = one(task, condition, root, args)
