@@ -42,8 +42,8 @@ class FrameCache:
         return self
 
     def query(self, query_timestamps: dict[str, list[float]], ep_idx: int) -> dict[str, torch.Tensor]:
-        """Frames ``(T, C, H, W)`` per video key at episode-relative timestamps, as lerobot's
-        reader returns them (float32 in [0, 1])."""
+        """Frames ``(T, C, H, W)`` per video key at episode-relative timestamps (``(C, H, W)``
+        for one), as lerobot's reader returns them (float32 in [0, 1])."""
         out = {}
         for key, stamps in query_timestamps.items():
             if key not in self.keys:
@@ -53,7 +53,8 @@ class FrameCache:
                 continue
             frames = self._episode(key, ep_idx)
             index = self._index(ep_idx, np.asarray(stamps, np.float64))
-            out[key] = torch.from_numpy(np.ascontiguousarray(frames[index])).permute(0, 3, 1, 2).float() / 255.0
+            rgb = torch.from_numpy(np.ascontiguousarray(frames[index])).permute(0, 3, 1, 2).float() / 255.0
+            out[key] = rgb.squeeze(0)  # as lerobot's reader: one timestamp gives (C, H, W)
         return out
 
     def _index(self, ep_idx: int, stamps: np.ndarray) -> np.ndarray:
