@@ -8,6 +8,8 @@ repaints the arm's visual geoms and swings the lights' intensity smoothly over t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -31,6 +33,10 @@ class Appearance:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Appearance":
+        return cls(**{**data, "arm_rgba": tuple(data["arm_rgba"])})
 
     def light_scale(self, t: int, num_frames: int, phase: float) -> float:
         """The lights' intensity factor at frame ``t`` of ``num_frames``."""
@@ -62,3 +68,14 @@ def repaint_arm(world, rgba) -> int:
     m.geom_rgba[geoms] = rgba
     m.geom_matid[geoms] = -1
     return len(geoms)
+
+
+@contextmanager
+def drifting_light(model, look: Appearance, num_frames: int, phase: float) -> Iterator[Callable[[int], None]]:
+    """The per-frame light setter ``t -> None`` of an episode of ``num_frames`` recorded under
+    ``look`` (with its drift's ``phase``); the model's lights are restored on exit."""
+    lighting = Lighting(model)
+    try:
+        yield lambda t: lighting.scale(look.light_scale(t, num_frames, phase))
+    finally:
+        lighting.scale(1.0)

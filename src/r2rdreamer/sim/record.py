@@ -15,7 +15,7 @@ from r2rdreamer.robot.descriptions import PANDA_ARM_JOINTS, PANDA_BASE_LINK, PAN
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.expert import densify
 from r2rdreamer.core.framestore import FrameStore
-from r2rdreamer.sim.appearance import Lighting, repaint_arm
+from r2rdreamer.sim.appearance import drifting_light, repaint_arm
 from r2rdreamer.sim.conditions import Conditions
 from r2rdreamer.sim.noise import DepthNoise
 from r2rdreamer.sim.provenance import sim_provenance
@@ -87,17 +87,14 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
         commands = human.tremor(commands, np.random.default_rng([seed, attempt, 4]))
     store = FrameStore(list(env.renderers), len(commands), env.size)
     rng = np.random.default_rng([seed, attempt, 1])  # depth noise
-    light = None
-    if conditions.appearance is not None:
-        look, lighting = conditions.appearance, Lighting(env.world.model)
+    look, phase = conditions.appearance, None
+    if look is None:
+        q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, conditions.noise)
+    else:
         repaint_arm(env.world, look.arm_rgba)
         phase = float(np.random.default_rng([seed, attempt, 5]).uniform(0, 2 * np.pi))
-        light = lambda t: lighting.scale(look.light_scale(t, len(commands), phase))  # noqa: E731
-    try:
-        q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, conditions.noise, light)
-    finally:
-        if light is not None:
-            lighting.scale(1.0)
+        with drifting_light(env.world.model, look, len(commands), phase) as light:
+            q, ee, grip, _ = run_episode(env, commands, grippers, store, rng, conditions.noise, light)
     ok, reason = env.success()
     spec = ActionSpec()
     stated = stated or {}
@@ -112,7 +109,7 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
         provenance.extra["sim"]["true_fovy_deg"] = {n: c.fovy_deg for n, c in env.world.cameras.items()}
     if not conditions.clean:
         provenance.extra["sim"]["conditions"] = conditions.to_dict()
-    if light is not None:
+    if phase is not None:
         provenance.extra["sim"]["light_phase"] = phase
     episode = Episode(
         episode_id=episode_id, task=task.instruction, fps=task.fps, cameras=cameras,

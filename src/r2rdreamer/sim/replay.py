@@ -9,7 +9,7 @@ import numpy as np
 
 from r2rdreamer.core.episode import CameraStream, Episode, RobotStream
 from r2rdreamer.core.errors import InputError
-from r2rdreamer.sim.appearance import Appearance, Lighting, repaint_arm
+from r2rdreamer.sim.appearance import Appearance, drifting_light, repaint_arm
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.provenance import StartState, start_state
 from r2rdreamer.core.framestore import FrameStore
@@ -63,7 +63,7 @@ def recorded_appearance(episode: Episode) -> tuple[Appearance | None, float]:
     look = (sim.get("conditions") or {}).get("appearance")
     if look is None:
         return None, 0.0
-    return Appearance(**{**look, "arm_rgba": tuple(look["arm_rgba"])}), float(sim.get("light_phase", 0.0))
+    return Appearance.from_dict(look), float(sim.get("light_phase", 0.0))
 
 
 class Judge:
@@ -102,17 +102,13 @@ class Judge:
             raise InputError(f"no initial pose for object {missing[0]!r}", f"episode {episode.episode_id}: provenance")
         commands, grippers = episode.action_spec.decode(episode.actions)
         store = FrameStore(list(env.renderers), len(commands), env.size) if render else None
-        light = None
         look, phase = recorded_appearance(episode)
         if render and look is not None:
-            lighting = Lighting(env.world.model)
-            light = lambda t: lighting.scale(look.light_scale(t, len(commands), phase))  # noqa: E731
-        try:
-            q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store,
-                                                                     light)
-        finally:
-            if light is not None:
-                lighting.scale(1.0)
+            with drifting_light(env.world.model, look, len(commands), phase) as light:
+                q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers,
+                                                                         store, light)
+        else:
+            q, ee, grip, ok, reason, ik_failures, stages = self._run(env, poses, q_start, commands, grippers, store)
         result = ReplayResult(episode.episode_id, start.task, ok, reason, ik_failures, stages)
         truth = None
         if store is not None:
