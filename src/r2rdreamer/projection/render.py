@@ -143,15 +143,15 @@ def _inside_silhouettes(scene: Splatted, under: Splatted, points: np.ndarray, sp
     points in the image. Closing fills the gaps between magnified points without growing an
     outline, so a disc that spilled past the silhouette gives its pixel back to ``under`` (the
     layer the objects were rendered over)."""
-    exact = splat(points, K, size, radius=radius, T_cam_points=T_cam_world).hit
     z = transform_points(T_cam_world, points)[:, 2]
     front = z > 1e-3
     if not front.any():
         return scene
     pitch = float((spacing[front] * K[0, 0] / z[front]).max())  # the widest point spacing, px
-    if pitch <= 1.0 + 1e-6:
+    if pitch <= 1.0 + 1e-6:  # no point magnified: no disc spilled (the usual frame costs no second splat)
         return scene
     k = 2 * int(min(8, np.ceil(pitch / 2))) + 1  # odd (centred); closes gaps up to the pitch, diagonal ones too
+    exact = splat(points, K, size, radius=radius, T_cam_points=T_cam_world).hit
     inside = cv2.morphologyEx(exact.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8)).astype(bool)
     spilled = (scene.label >= 1) & ~inside
     if not spilled.any():
