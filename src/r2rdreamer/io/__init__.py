@@ -78,4 +78,3 @@ def open_source(path: Path, format: str | None = None, calibration: Path | str |
     """``open_dataset`` with the calibration given as a file (``--calibration``), as every
     command and the augment pipeline open a source."""
     return open_dataset(path, format, load_calibration(Path(calibration)) if calibration else None)
-

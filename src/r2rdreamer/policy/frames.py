@@ -27,7 +27,7 @@ class FrameCache:
     go through lerobot's own decoder (with its de-quantisation)."""
 
     def __init__(self, dataset, folder: Path, keys: set[str] | None = None) -> None:
-        self.dataset, self.folder = dataset, Path(folder)
+        self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.reader = dataset._ensure_reader()
         self.meta = self.reader._meta
