@@ -68,7 +68,7 @@ def test_a_repainted_arm_and_drifting_light_render_differently_and_are_restored(
     task = env.task
     env.reset(task.sample_poses(np.random.default_rng(0)))
     before = env.observe()["front"]
-    arm = np.isin(before[2], [0]) & (before[1] > 0)
+    scene = (before[2] == 0) & (before[1] > 0)  # table, rack and arm: no task object, in range
     lighting = Lighting(env.world.model)
     lighting.scale(1.3)
     brighter = env.observe()["front"][0]
@@ -78,7 +78,8 @@ def test_a_repainted_arm_and_drifting_light_render_differently_and_are_restored(
     assert repaint_arm(env.world, (0.1, 0.1, 0.1, 1.0)) > 5
     after = env.observe()["front"][0]
     changed = np.abs(after.astype(int) - before[0].astype(int)).sum(-1) > 30
-    assert changed.any() and not changed[before[2] > 0].any() and changed[arm].mean() > 0.05
+    # the arm's share of those pixels changes colour; no task object does
+    assert changed.any() and not changed[before[2] > 0].any() and changed[scene].mean() > 0.05
     look = Appearance(light_drift=0.3)
     scales = [look.light_scale(t, 100, 0.0) for t in range(100)]
     assert 0.69 < min(scales) and max(scales) < 1.31 and max(scales) - min(scales) > 0.5
