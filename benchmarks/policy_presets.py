@@ -32,6 +32,9 @@ VARIANTS: dict[str, dict] = {
     "ema_cosine": {"preset": "cpu", "steps": 3000, "ema": 0.9999, "lr_schedule": "cosine"},
     "fast64": {"size": "64x64", "preset": "cpu", "steps": 6000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": DDPM},
+    # fast64 with more steps: fast64's loss fell until the cosine schedule took the LR to ~0
+    "long64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
+               "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
