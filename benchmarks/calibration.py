@@ -3,11 +3,12 @@
 Per task, one demo is recorded with the front camera's stated pose off by ``--error``
 (``sim record --calibration-error M,DEG``, 160x120, seed 40 + task index, as
 ``tests/perception/test_calibrate.py``), plus the same with RealSense-like depth noise
-(``--noise``). ``refine_extrinsics`` runs on ``--frames`` frames. Printed per recording: the
-median arm depth residual before and after, and the pose error left against the true pose
-the simulator rendered from.
+(``--noise``). ``refine_extrinsics`` runs on ``--frames`` frames (with ``--focal``, the focal
+length too; give the error a third value, e.g. ``0.02,2,1``). Printed per recording: the
+median arm depth residual before and after, the pose error left against the true pose the
+simulator rendered from, and the focal error left (%).
 
-    .venv/bin/python benchmarks/calibration.py [--error 0.02,2] [--frames 12] [--size 160x120]
+    .venv/bin/python benchmarks/calibration.py [--error 0.02,2] [--frames 12] [--size 160x120] [--focal]
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ def main() -> None:
     ap.add_argument("--error", default="0.02,2")
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--size", default="160x120")
+    ap.add_argument("--focal", action="store_true", help="refine the focal length too")
     args = ap.parse_args()
-    print(f"| task | depth | residual before -> after (mm) | error left (mm / deg) |\n|---|---|---|---|")
+    print("| task | depth | residual before -> after (mm) | error left (mm / deg) | focal error left (%) |\n"
+          "|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for i, task in enumerate(TASKS):
             for noise in ([], ["--noise"]):
@@ -44,10 +47,13 @@ def main() -> None:
                                 *noise], check=True, capture_output=True)
                 ep = open_dataset(src).episode(0)
                 true = np.asarray(ep.provenance.extra["sim"]["true_T_world_cam"]["front"])
-                c = refine_extrinsics([ep], robot_model(ep.robot.description), "front", args.frames)
+                c = refine_extrinsics([ep], robot_model(ep.robot.description), "front", args.frames, focal=args.focal)
                 dt, dr = pose_difference(c.T_world_cam_after, true)
+                h = ep.cameras["front"].image_size[1]
+                f_true = 0.5 * h / np.tan(np.deg2rad(ep.provenance.extra["sim"]["true_fovy_deg"]["front"]) / 2)
                 print(f"| {task} | {'noisy' if noise else 'clean'} | {1000 * c.residual_before_m:.2f} -> "
-                      f"{1000 * c.residual_after_m:.2f} | {1000 * dt:.2f} / {dr:.3f} |", flush=True)
+                      f"{1000 * c.residual_after_m:.2f} | {1000 * dt:.2f} / {dr:.3f} | "
+                      f"{100 * (c.K_after[0, 0] / f_true - 1):+.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ front camera, ``--size``, default 320x240) under the condition's options, then p
 user would:
 
 1. ``depth --fill-holes`` when the depth has drop-outs (conditions with noise);
-2. ``calibrate`` (``+calibrate`` conditions; its output goes to every later step);
+2. ``calibrate --focal`` (``+calibrate`` conditions: the pose and the focal length; its output
+   goes to every later step);
 3. ``segment --prompts`` with the ``flow`` tracker from one box per object on frame 0 (what a
    user draws), scored against the simulator's masks (``--truth``): the tracker's mask IoU;
 4. ``augment`` the tracked dataset into ``--num`` demos (classical completion) at ``--out-size``
@@ -65,17 +66,22 @@ def box_prompts(src: Path, out: Path) -> None:
 
 
 def calibration_left(src: Path, calib: Path) -> dict:
-    """Pose error of the refined calibration against the true camera (mm, degrees)."""
+    """Pose (mm, degrees) and focal (%) error of the stated and the refined calibration against
+    the true camera."""
     from r2rdreamer.io import open_dataset
     from r2rdreamer.perception.calibrate import pose_difference
 
     ep = open_dataset(src).episode(0)
     true = np.asarray(ep.provenance.extra["sim"]["true_T_world_cam"]["front"])
     stated = ep.cameras["front"].T_world_cam[0]
-    refined = np.asarray(yaml.safe_load(calib.read_text())["cameras"]["front"]["T_world_cam"])
-    before, after = pose_difference(stated, true), pose_difference(refined, true)
+    fixed = yaml.safe_load(calib.read_text())["cameras"]["front"]
+    before, after = pose_difference(stated, true), pose_difference(np.asarray(fixed["T_world_cam"]), true)
+    h = ep.cameras["front"].image_size[1]
+    f_true = 0.5 * h / np.tan(np.deg2rad(ep.provenance.extra["sim"]["true_fovy_deg"]["front"]) / 2)
     return {"before_mm": round(1000 * before[0], 2), "before_deg": round(before[1], 3),
-            "after_mm": round(1000 * after[0], 2), "after_deg": round(after[1], 3)}
+            "before_focal_pct": round(100 * (ep.cameras["front"].K[0, 0] / f_true - 1), 3),
+            "after_mm": round(1000 * after[0], 2), "after_deg": round(after[1], 3),
+            "after_focal_pct": round(100 * (fixed["K"][0][0] / f_true - 1), 3)}
 
 
 def one(task: str, condition: str, root: Path, args) -> dict:
@@ -90,7 +96,7 @@ def one(task: str, condition: str, root: Path, args) -> dict:
     calib: list[str] = []
     left = None
     if condition.endswith("+calibrate"):
-        run(log, "calibrate", str(src), "--out", str(root / "calibration.yaml"))
+        run(log, "calibrate", str(src), "--out", str(root / "calibration.yaml"), "--focal")
         calib = ["--calibration", str(root / "calibration.yaml")]
         left = calibration_left(root / "source", root / "calibration.yaml")
     box_prompts(src, root / "prompts.yaml")

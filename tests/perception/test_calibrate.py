@@ -45,6 +45,27 @@ def test_calibrate_recovers_a_2cm_2degree_extrinsic_error(miscalibrated, task, t
     assert np.allclose(fixed.K, ep.cameras["front"].K)
 
 
+def test_calibrate_focal_recovers_a_1_percent_focal_error_with_the_pose(tmp_path, capsys):
+    src = tmp_path / "focal"
+    assert main(["sim", "record", "--task", "pot_food", "--episodes", "1", "--seed", "40", "--out", str(src),
+                 "--size", "160x120", "--calibration-error", "0.02,2,1", "--quiet"]) == 0
+    ep = open_dataset(src).episode(0)
+    sim = ep.provenance.extra["sim"]
+    true = np.asarray(sim["true_T_world_cam"]["front"])
+    f_true = 60.0 / np.tan(np.deg2rad(sim["true_fovy_deg"]["front"]) / 2)  # half the 120-pixel height
+    assert abs(ep.cameras["front"].K[0, 0] / f_true - 1) == pytest.approx(0.01)
+    calib = tmp_path / "calib.yaml"
+    capsys.readouterr()
+    assert main(["calibrate", str(src), "--out", str(calib), "--frames", "12", "--focal"]) == 0
+    assert "focal " in capsys.readouterr().out
+    fixed = open_dataset(src, calibration=load_calibration(calib)).episode(0).cameras["front"]
+    assert abs(fixed.K[0, 0] / f_true - 1) < 0.002 and fixed.K[0, 0] == pytest.approx(fixed.K[1, 1] * ep.cameras[
+        "front"].K[0, 0] / ep.cameras["front"].K[1, 1])
+    assert np.allclose(fixed.K[:2, 2], ep.cameras["front"].K[:2, 2])  # the principal point is kept
+    dt, dr = pose_difference(fixed.T_world_cam[0], true)
+    assert dt < 0.003 and dr < 0.3, (dt, dr)
+
+
 def test_augment_warns_when_the_arm_says_the_calibration_is_off(miscalibrated, tmp_path):
     from r2rdreamer.augment.api import calibration_warnings
     from r2rdreamer.augment.config import RunConfig

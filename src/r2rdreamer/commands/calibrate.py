@@ -22,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--camera", default=None, help="comma-separated cameras (default: every camera with depth)")
     p.add_argument("--episodes", default=None, help="comma-separated episode indices (default: all)")
     p.add_argument("--frames", type=int, default=24, help="frames spread over the episodes")
+    p.add_argument("--focal", action="store_true",
+                   help="refine the focal length too (fx and fy by one factor; principal point kept)")
     p.add_argument("--overwrite", action="store_true")
     p.set_defaults(handler=run_calibrate)
 
@@ -43,12 +45,12 @@ def run_calibrate(args: argparse.Namespace) -> int:
     robot = robot_model(first.robot.description)
     cameras = {}
     for name in names:
-        c = refine_extrinsics(episodes, robot, name, args.frames, where=str(args.src))
-        cam = first.cameras[name]
-        w, h = cam.image_size
-        cameras[name] = {"K": cam.K.tolist(), "T_world_cam": c.T_world_cam_after.tolist(), "width": w, "height": h}
+        c = refine_extrinsics(episodes, robot, name, args.frames, where=str(args.src), focal=args.focal)
+        w, h = first.cameras[name].image_size
+        cameras[name] = {"K": c.K_after.tolist(), "T_world_cam": c.T_world_cam_after.tolist(), "width": w, "height": h}
+        focal = f", focal {100 * c.focal_change:+.2f}%" if args.focal else ""
         print(f"{name}: arm depth residual {1000 * c.residual_before_m:.2f} mm -> {1000 * c.residual_after_m:.2f} mm; "
-              f"correction {1000 * c.translation_m:.1f} mm, {c.rotation_deg:.2f} deg ({c.points} points, "
+              f"correction {1000 * c.translation_m:.1f} mm, {c.rotation_deg:.2f} deg{focal} ({c.points} points, "
               f"{c.frames} frames)")
     with atomic_output(args.out, overwrite=args.overwrite) as tmp:
         tmp.write_text(yaml.safe_dump({"cameras": cameras}, sort_keys=False))
