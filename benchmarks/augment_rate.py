@@ -7,7 +7,14 @@ Records one pot_food source demo (front camera, `--size`, about 150 frames), the
 `augment --num N` (classical completion, `--out-size` output, `--workers`) in a fresh process
 for each N, timing it and reading its peak RSS.
 
+With ``--ray``, each N also runs as ``augment --ray ADDRESS`` on a local Ray cluster of
+``--workers`` nodes with one CPU each (Ray's ``cluster_utils.Cluster``, started here and ready
+before the clock starts), right after the local run, and prints Ray's wall time over the
+local one (the overhead; the target is within 1.15 at 48 demos). The peak RSS printed for a
+Ray run is the driver's alone.
+
     .venv/bin/python benchmarks/augment_rate.py [--nums 4,48] [--size 640x480] [--out-size 256x256] [--workers 2]
+        [--ray]
 """
 
 from __future__ import annotations
@@ -33,26 +40,53 @@ def main() -> None:
     ap.add_argument("--out-size", default="256x256")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--task", default="pot_food")
+    ap.add_argument("--ray", action="store_true", help="also on a local Ray cluster of --workers one-CPU nodes")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / "source"
-        subprocess.run([EXE, "sim", "record", "--task", args.task, "--episodes", "1", "--out", str(src), "--size",
-                        args.size, "--cameras", "front", "--quiet"], check=True, capture_output=True)
-        for n in (int(v) for v in args.nums.split(",")):
-            out = Path(tmp) / f"aug{n}"
-            t0 = time.perf_counter()
-            run = subprocess.run([sys.executable, "-c", MEASURED, "augment", str(src), "--out", str(out), "--num", str(n),
-                                  "--size", args.out_size, "--workers", str(args.workers), "--previews", "0", "--quiet"],
-                                 capture_output=True, text=True)
-            if run.returncode != 0:
-                sys.exit(f"augment --num {n} failed ({run.returncode}):\n{run.stderr[-3000:]}")
-            wall = time.perf_counter() - t0
-            peak_mb = int(run.stdout.rsplit("MAXRSS", 1)[1]) / 1024
-            report = json.loads((out / "augment_report.json").read_text())
-            stages = ", ".join(f"{k} {v:.1f}" for k, v in report["seconds"].items())
-            print(f"N={n}: {report['produced']} demos in {wall:.0f} s = {3600 * report['produced'] / wall:.0f} demos/h "
-                  f"(target >= 600); peak RSS of the augment process {peak_mb:.0f} MB; seconds per stage: {stages}",
-                  flush=True)
+    cluster = start_cluster(args.workers) if args.ray else None
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp) / "source"
+            subprocess.run([EXE, "sim", "record", "--task", args.task, "--episodes", "1", "--out", str(src), "--size",
+                            args.size, "--cameras", "front", "--quiet"], check=True, capture_output=True)
+            for n in (int(v) for v in args.nums.split(",")):
+                local = measure(src, Path(tmp) / f"aug{n}", n, args, ["--workers", str(args.workers)])
+                if cluster is not None:
+                    on_ray = measure(src, Path(tmp) / f"ray{n}", n, args, ["--ray", cluster.address])
+                    print(f"N={n}: Ray / local wall time {on_ray / local:.3f} (target <= 1.15 at 48)", flush=True)
+    finally:
+        if cluster is not None:
+            cluster.shutdown()
+
+
+def start_cluster(nodes: int):
+    """A local Ray cluster of ``nodes`` one-CPU nodes, up before any timing."""
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    for _ in range(nodes - 1):
+        cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    return cluster
+
+
+def measure(src: Path, out: Path, n: int, args, where: list[str]) -> float:
+    """Run ``augment --num n`` with ``where`` (workers or Ray) in a fresh process; print and
+    return its wall time."""
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-c", MEASURED, "augment", str(src), "--out", str(out), "--num", str(n),
+                          "--size", args.out_size, *where, "--previews", "0", "--quiet"],
+                         capture_output=True, text=True)
+    if run.returncode != 0:
+        sys.exit(f"augment --num {n} {' '.join(where)} failed ({run.returncode}):\n{run.stderr[-3000:]}")
+    wall = time.perf_counter() - t0
+    peak_mb = int(run.stdout.rsplit("MAXRSS", 1)[1]) / 1024
+    report = json.loads((out / "augment_report.json").read_text())
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in report["seconds"].items())
+    label = "ray" if "--ray" in where else f"{args.workers} workers"
+    print(f"N={n} ({label}): {report['produced']} demos in {wall:.0f} s = {3600 * report['produced'] / wall:.0f} "
+          f"demos/h (target >= 600); peak RSS of the augment process {peak_mb:.0f} MB; seconds per stage: {stages}",
+          flush=True)
+    return wall
 
 
 if __name__ == "__main__":

@@ -51,3 +51,13 @@ def tiny_depth_model(path):
     DPTImageProcessor(size={"height": 70, "width": 70}, keep_aspect_ratio=True, ensure_multiple_of=14).save_pretrained(
         path)
     return path
+
+
+def data_hashes(root) -> dict[str, str]:
+    """SHA-256 of every parquet and mp4 file under ``root``, by relative path."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(root)
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}

@@ -2,7 +2,6 @@
 previews, the simulator's verdict, worker-count determinism, resuming, and refused inputs."""
 
 import dataclasses
-import hashlib
 import json
 import os
 import signal
@@ -12,7 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
+from _helpers import data_hashes
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from r2rdreamer.cli import main
@@ -22,27 +21,6 @@ from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.sim.replay import Judge
-
-
-@pytest.fixture(scope="module")
-def source(sim_demo, tmp_path_factory):
-    ep, _ = sim_demo
-    path = tmp_path_factory.mktemp("aug") / "src"
-    write_dataset(iter([ep]), path, "folder")
-    return path
-
-
-def _hashes(root: Path) -> dict[str, str]:
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
-
-
-@pytest.fixture(scope="module")
-def run(source, tmp_path_factory):
-    out = tmp_path_factory.mktemp("aug") / "run"
-    assert main(["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1",
-                 "--quiet"]) == 0
-    return out
 
 
 def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim_demo):
@@ -70,17 +48,17 @@ def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim
         result, _, _ = judge.replay(e)
         assert result.success, result.reason
     # the same command again finds the finished run and writes nothing
-    before = _hashes(run / "dataset")
+    before = data_hashes(run / "dataset")
     assert main(["augment", str(source), "--out", str(run), "--num", "2", "--seed", "1", "--previews", "1",
                  "--quiet"]) == 0
-    assert _hashes(run / "dataset") == before
+    assert data_hashes(run / "dataset") == before
 
 
 def test_one_or_two_workers_give_identical_data_files(source, run, tmp_path):
     out = tmp_path / "two"
     assert main(["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1",
                  "--workers", "2", "--quiet"]) == 0
-    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+    assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
 
 
 def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, monkeypatch):
@@ -103,7 +81,7 @@ def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, mo
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000",
                                                                           "e_aug0001"]
-    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+    assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
     # the report and the placement map count the jobs the interrupted invocation finished too
     assert _counts(out) == _counts(run)
     assert (out / "previews" / "placements_e.png").read_bytes() == (run / "previews" / "placements_e.png").read_bytes()
@@ -150,7 +128,7 @@ def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
     assert subprocess.run(args, capture_output=True).returncode == 0
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
-    assert _hashes(out / "dataset") == _hashes(run / "dataset")
+    assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
     assert not (out / ".staging").exists()
 
 

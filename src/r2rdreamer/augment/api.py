@@ -9,11 +9,13 @@ and ``demo`` call (the benchmarks run the command, to record and time it as a us
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,7 +67,8 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
             completion: str = "classical", workers: int = 1, episodes: Sequence[int] | None = None,
             from_format: str | None = None, calibration: str | Path | None = None, urdf: str | Path | None = None,
             prompts: str | Path | None = None, progress: bool = False,
-            warn: Callable[[str], None] = lambda text: print(f"warning: {text}", file=sys.stderr)) -> AugmentResult:
+            warn: Callable[[str], None] = lambda text: print(f"warning: {text}", file=sys.stderr),
+            ray: str | None = None) -> AugmentResult:
     """Augment every source episode of ``src`` (or those in ``episodes``) into ``num`` edited
     demos each, written to the run directory ``out`` (``dataset/``, ``previews/``,
     ``augment_report.json``; see ``RunDir``).
@@ -79,6 +82,9 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         prompts: segment the source first from this prompts file (the flow tracker).
         progress: a progress bar on stderr; warn: where warnings go (default stderr), e.g. a
             stated camera calibration the arm's measured depth disagrees with.
+        ray: run the jobs on a Ray cluster instead of local processes (``workers`` is then
+            ignored): ``auto`` (a running cluster, else a local one) or its address
+            (``augment.distributed``); ``out`` must be on storage every node reaches.
 
     Every bad source episode, bad backend or bad argument is refused before anything is written
     (``InputError``). An interrupted run is resumed by calling again with the same arguments.
@@ -89,6 +95,37 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         raise InputError("must be at least 1", "--num")
     if workers < 1:
         raise InputError("must be at least 1", "--workers")
+    if ray is not None:
+        from r2rdreamer.augment.distributed import check_address
+
+        check_address(ray)
+    return _augment(src, out, num, seed, config, completion, workers, episodes, from_format, calibration, urdf,
+                    prompts, progress, warn, ray)
+
+
+def _job_runner(address: str | None, completion: str, workers: int,
+                stack: ExitStack) -> Callable[[SourceSpec, list[int]], Any]:
+    """How the jobs of one source run: local processes, or Ray tasks at ``address`` (connected
+    here, disconnected when ``stack`` closes; the completion model in actors, one per GPU, when
+    it is a learned one)."""
+    if address is None:
+        return lambda spec, todo: run_jobs(spec, todo, workers)
+    import ray
+
+    from r2rdreamer.augment import distributed
+    from r2rdreamer.augment.distributed import run_jobs_ray
+
+    if distributed.connect(address):
+        stack.callback(distributed.shutdown)
+    actors, gpus = 0, 0.0
+    if completion == "wan":  # loaded once per GPU (or once on a CPU-only cluster), not per task
+        n = int(ray.cluster_resources().get("GPU", 0))
+        actors, gpus = (n, 1.0) if n else (1, 0.0)
+    return lambda spec, todo: run_jobs_ray(spec, todo, actors, gpus)
+
+
+def _augment(src, out, num, seed, config, completion, workers, episodes, from_format, calibration, urdf, prompts,
+             progress, warn, ray_address: str | None) -> AugmentResult:
     check_completion(completion, config.completion)
     calibration = Path(calibration) if calibration else None
     reader = open_source(src, from_format, calibration)
@@ -125,6 +162,25 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
         report = run.finished_report()
         check_produced(report, run)
         return result(report, True)
+    with ExitStack() as stack:
+        run_source = _job_runner(ray_address, completion, workers, stack)
+        make_spec = functools.partial(SourceSpec, str(src), from_format, str(calibration) if calibration else None,
+                                      urdf=str(urdf) if urdf else None, config=config, completion=completion,
+                                      seed=seed, run_root=str(out), run_key=run.key)
+        results = _run_sources(run, run_source, make_spec, reader, indices, num, config.output.previews, src, progress)
+    report = {**run_report(results, "ray" if ray_address is not None else workers, config.output.format, completion,
+                           config.digest()), "warnings": notes}
+    run.finish(report["episodes"], report)
+    check_produced(report, run)
+    if masked is not None:
+        shutil.rmtree(masked, ignore_errors=True)  # the masked source is rebuilt from the prompts if asked again
+    return result(report, False)
+
+
+def _run_sources(run: RunDir, run_source, make_spec, reader, indices: list[int], num: int, previews: int, src: Path,
+                 progress: bool) -> list[JobResult]:
+    """Run every source's missing jobs; returns every job's result (this call's and those an
+    interrupted call finished), in source and augment-index order."""
     results: list[JobResult] = []
     with tqdm(total=len(indices) * num, unit="demo", disable=not progress, file=sys.stderr) as bar:
         attempts = 0
@@ -132,23 +188,19 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
             ep_id = reader.episode(index).episode_id
             todo = [i for i in range(num) if run.recorded(augmented_id(ep_id, i)) is None]
             bar.update(num - len(todo))
-            previews = max(0, config.output.previews - sum(r.episode_id is not None for r in results))
-            spec = SourceSpec(str(src), from_format, str(calibration) if calibration else None, index,
-                              str(urdf) if urdf else None, config, completion, seed, str(out), run.key, previews)
+            spec = make_spec(index=index, previews=max(0, previews - sum(r.episode_id is not None for r in results)))
             with input_context(f"{src}: episode {ep_id}"):
-                for r in run_jobs(spec, todo, workers):
+                for r in run_source(spec, todo):
                     attempts += r.attempts
                     bar.update(1)
                     bar.set_postfix(attempts=attempts)
-            # every job of this source: this call's and those an interrupted one finished
-            done = [JobResult.from_dict(run.recorded(augmented_id(ep_id, i))) for i in range(num)]
+            records = [run.recorded(augmented_id(ep_id, i)) for i in range(num)]
+            if None in records:  # a job ran but its record is not here
+                raise InputError(f"job {records.index(None)}'s record is missing from {run.staging}: with --ray, the "
+                                 "run directory must be on storage every node reaches at the same path", "--out")
+            done = [JobResult.from_dict(r) for r in records]
             placements = [r.placement for r in done if r.episode_id is not None]
             if placements:
                 placement_map(run.previews / f"placements_{ep_id}.png", done[0].pivots, placements, done[0].table)
             results += [dataclasses.replace(r, source=ep_id) for r in done]
-    report = {**run_report(results, workers, config.output.format, completion, config.digest()), "warnings": notes}
-    run.finish(report["episodes"], report)
-    check_produced(report, run)
-    if masked is not None:
-        shutil.rmtree(masked, ignore_errors=True)  # the masked source is rebuilt from the prompts if asked again
-    return result(report, False)
+    return results

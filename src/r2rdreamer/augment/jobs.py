@@ -4,13 +4,15 @@ Job ``i`` plans co-edit ``(seed, source_index, i)``, renders it, commits the epi
 staging, (for the first few) writes its preview, and records its result (attempts,
 rejections, placement) next to it: a job with a record is done, also across a resume. A job depends on its indices alone, so the
 staged files are identical for any number of workers. Each worker opens the dataset and
-prepares the source itself (the ``SourceSpec`` travels, not the frames).
+prepares the source itself (the ``SourceSpec`` travels, not the frames), or takes a
+``PreparedSource`` made once elsewhere (``augment.distributed``: through Ray's object store).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import socket
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -30,7 +32,7 @@ from r2rdreamer.augment.previews import write_preview
 from r2rdreamer.robot.model import robot_model
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.scene.cache import ObjectCache
-from r2rdreamer.scene.source import SourceScene
+from r2rdreamer.scene.source import PreparedScene, SourceScene
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,7 @@ class JobResult:
     table: tuple[float, float, float, float] | None = None
     source: str = ""  # the source episode id (set by the caller)
     details: dict[str, int] = field(default_factory=dict)  # "reason: detail" -> rejected candidates
+    node: str = ""  # the machine (host name, or Ray node id) that ran the job
 
     def to_dict(self) -> dict[str, Any]:
         return {**dataclasses.asdict(self), "seconds": dict(self.seconds),
@@ -74,10 +77,23 @@ class JobResult:
                       "table": None if table is None else tuple(table)})
 
 
-class SourceJobs:
-    """A prepared source episode: lifted, parsed, ready to plan and render job after job."""
+@dataclass(frozen=True)
+class PreparedSource:
+    """What preparing a source episode computes once (picklable): the scene's fused background
+    and arm colours, the parsed demo, and the seconds it took per stage."""
 
-    def __init__(self, spec: SourceSpec) -> None:
+    scene: PreparedScene
+    source: EditSource
+    seconds: dict[str, float]
+
+
+class SourceJobs:
+    """A prepared source episode: lifted, parsed, ready to plan and render job after job.
+    ``prepared``: what another process prepared for the same ``spec`` (nothing is re-read but
+    the frames the jobs project); ``completion``: the backend to use instead of building the
+    spec's own (e.g. one that sends the control video to a model loaded elsewhere)."""
+
+    def __init__(self, spec: SourceSpec, prepared: PreparedSource | None = None, completion=None) -> None:
         self.spec, self.times = spec, StageTimes()
         cfg = spec.config
         t0 = time.perf_counter()
@@ -86,21 +102,43 @@ class SourceJobs:
         self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format)
         self.cache = ObjectCache(self.run.scratch)
         self.scene = SourceScene(self.episode, robot, cfg.camera, fuse_environment=cfg.fuse_background,
-                                 cache=self.cache).prepare(stride=cfg.prepare_stride)
-        t0 = self.times.add("lift", t0)
-        self.source = EditSource.from_scene(self.scene, cfg.editing)
-        t0 = self.times.add("parse", t0)
+                                 cache=self.cache)
+        if prepared is None:
+            self.scene.prepare(stride=cfg.prepare_stride)
+            t0 = self.times.add("lift", t0)
+            self.source = EditSource.from_scene(self.scene, cfg.editing)
+            t0 = self.times.add("parse", t0)
+        else:
+            self.scene.restore(prepared.scene)
+            self.source = prepared.source
         self.planner = Planner(self.source, robot, cfg.editing)
         self.times.add("plan", t0)
-        self.completion = completion_from_config(spec.completion, cfg.completion)
+        self._completion = completion
         self.pivots = {self.source.name(k): p.tolist() for k, p in self.source.pivots.items()}
         self.table = cfg.editing.sampling.table or self.source.table
+        self.node = socket.gethostname()
+        self._setup_reported = prepared is not None  # a restored source's setup is reported by whoever made it
+
+    @property
+    def completion(self):
+        """The completion backend, built on the first rendered job."""
+        if self._completion is None:
+            self._completion = completion_from_config(self.spec.completion, self.spec.config.completion)
+        return self._completion
+
+    def prepared(self) -> PreparedSource:
+        """What this process prepared, for another process's ``SourceJobs(spec, prepared)``."""
+        return PreparedSource(self.scene.prepared_state(), self.source, dict(self.times.seconds))
+
+    def report_setup(self, seconds: dict[str, float]) -> None:
+        """Report ``seconds`` (the preparation's, made elsewhere) with the next recorded job."""
+        self.times = StageTimes(Counter(seconds))
         self._setup_reported = False
 
     def _record(self, job_id: str, result: JobResult) -> JobResult:
         """Complete the result and record it in the run (after the episode's commit: a job
         with a record is done)."""
-        result.pivots, result.table = self.pivots, self.table
+        result.pivots, result.table, result.node = self.pivots, self.table, self.node
         if not self._setup_reported:  # this process's lift / parse time, once
             result.seconds.update(self.times.seconds)
             self._setup_reported = True

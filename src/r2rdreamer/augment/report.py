@@ -12,12 +12,21 @@ from r2rdreamer.core.errors import InputError
 from r2rdreamer.editing.diagnose import REASONS, advice
 
 
-def run_report(results: list[JobResult], workers: int, fmt: str, completion: str, config_digest: str) -> dict[str, Any]:
-    """The run summary over every job (``results`` in source, augment-index order)."""
+def run_report(results: list[JobResult], workers: int | str, fmt: str, completion: str,
+               config_digest: str) -> dict[str, Any]:
+    """The run summary over every job (``results`` in source, augment-index order);
+    ``workers``: the local process count, or ``"ray"``. ``per_node``: per machine that ran jobs,
+    the jobs, the episodes it produced and its seconds per stage."""
     seconds, rejections, details, failed = Counter(), Counter(), Counter(), {}
     per_source: dict[str, dict] = {}
+    per_node: dict[str, dict] = {}
     for r in results:
         seconds.update(r.seconds)
+        node = per_node.setdefault(r.node or "unknown", {"jobs": 0, "episodes": [], "seconds": Counter()})
+        node["jobs"] += 1
+        node["seconds"].update(r.seconds)
+        if r.episode_id is not None:
+            node["episodes"].append(r.episode_id)
         rejections.update(r.rejections)
         details.update(r.details)
         src = per_source.setdefault(r.source, {"requested": 0, "produced": 0, "attempts": 0, "rejections": Counter(),
@@ -38,7 +47,10 @@ def run_report(results: list[JobResult], workers: int, fmt: str, completion: str
                            "details": dict(v["details"].most_common()), "advice": advice(v["details"])}
                        for k, v in per_source.items()},
         "failed_plans": failed,
-        "seconds": dict(seconds), "workers": workers, "format": fmt, "completion": completion,
+        "seconds": dict(seconds),
+        "per_node": {k: {**v, "seconds": {s: round(t, 3) for s, t in v["seconds"].items()}}
+                     for k, v in sorted(per_node.items())},
+        "workers": workers, "format": fmt, "completion": completion,
         "config": config_digest, "episodes": produced,
     }
 

@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--completion-checkpoint", type=Path, default=None,
                    help="the wan backend's checkpoint folder (overrides completion.wan.checkpoint)")
     p.add_argument("--workers", type=int, default=1, help="processes (each prepares the source and renders demos)")
+    p.add_argument("--ray", nargs="?", const="auto", default=None, metavar="ADDRESS",
+                   help="run the jobs on a Ray cluster (default address auto: a running one, else a local one; "
+                        "the run directory must be on storage every node reaches; see docs/scale.md)")
     p.add_argument("--episodes", default=None, help="comma-separated source episode indices (default: all)")
     p.add_argument("--size", default=None, help="WIDTHxHEIGHT of the output video (default: the source's)")
     p.add_argument("--format", choices=("lerobot", "hdf5"), default=None, help="dataset format (default: lerobot)")
@@ -74,7 +77,7 @@ def run_augment(args: argparse.Namespace) -> int:
     result = augment(args.src, args.out, num=args.num, seed=args.seed, config=config, completion=args.completion,
                      workers=args.workers, episodes=episodes, from_format=args.from_format,
                      calibration=args.calibration, urdf=args.urdf, prompts=args.prompts,
-                     progress=not args.quiet and sys.stderr.isatty())
+                     progress=not args.quiet and sys.stderr.isatty(), ray=args.ray)
     if result.reused:
         print(f"{args.out} already holds this run's output ({result.dataset})")
         return 0

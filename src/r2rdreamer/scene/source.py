@@ -44,6 +44,17 @@ class SourceFrame:
     gripper: float
 
 
+@dataclass(frozen=True)
+class PreparedScene:
+    """What ``SourceScene.prepare()`` learnt, to hand to another process (picklable): the fused
+    background (None for a moving camera or without fusion), its points (world frame) and the
+    arm's colours."""
+
+    fused: FusedEnvironment | None
+    background: PointSet | None
+    appearance: RobotAppearance
+
+
 class SourceScene:
     """A calibrated RGB-D camera of one episode plus the arm's model.
 
@@ -113,6 +124,18 @@ class SourceScene:
             self.appearance.observe(surface.points, rgb, depth, K, T, surface.normals)
         if self.fused is not None:
             self._background = self.fused.points(K, self.T_world_cam(0))
+        self.prepared = True
+        return self
+
+    def prepared_state(self) -> PreparedScene:
+        """What ``prepare()`` learnt (``restore`` gives it to a scene of the same episode)."""
+        if not self.prepared:
+            raise RuntimeError("call prepare() first")
+        return PreparedScene(self.fused, self._background, self.appearance)
+
+    def restore(self, state: PreparedScene) -> "SourceScene":
+        """Take what ``prepare()`` learnt on the same episode elsewhere instead of reading it again."""
+        self.fused, self._background, self.appearance = state.fused, state.background, state.appearance
         self.prepared = True
         return self
 
