@@ -66,3 +66,12 @@ def sim_demo():
     yield rec.episode, robot_model(rec.episode.robot.description)
     rec.store.close()
     env.close()
+
+
+@pytest.fixture(scope="session")
+def source(sim_demo, tmp_path_factory):
+    """``sim_demo``'s episode as a folder dataset: the augment tests' source."""
+    ep, _ = sim_demo
+    path = tmp_path_factory.mktemp("aug") / "src"
+    write_dataset(iter([ep]), path, "folder")
+    return path

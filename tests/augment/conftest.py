@@ -1,17 +1,8 @@
-"""The augment tests' source (a recorded build_bridge demo as a folder dataset) and one run of it."""
+"""One local run of the augment tests' source (``source``, in the top-level conftest)."""
 
 import pytest
 
 from r2rdreamer.cli import main
-from r2rdreamer.io import write_dataset
-
-
-@pytest.fixture(scope="session")
-def source(sim_demo, tmp_path_factory):
-    ep, _ = sim_demo
-    path = tmp_path_factory.mktemp("aug") / "src"
-    write_dataset(iter([ep]), path, "folder")
-    return path
 
 
 @pytest.fixture(scope="session")

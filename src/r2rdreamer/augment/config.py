@@ -24,7 +24,8 @@ class OutputConfig:
         save_control: also write the control video and the hole mask as camera streams
             ``<camera>_control`` and ``<camera>_holes``.
         previews: how many augmented episodes per run get a side-by-side preview video.
-        format: ``lerobot`` (default) or ``hdf5`` (robomimic-style) for the dataset.
+        format: ``lerobot`` (v3.0, default), ``lerobot-v2.1`` (the layout openpi and GR00T
+            read; the control episodes stay v3.0) or ``hdf5`` (robomimic-style) for the dataset.
     """
 
     size: tuple[int, int] | None = None
@@ -33,8 +34,8 @@ class OutputConfig:
     format: str = "lerobot"
 
     def __post_init__(self) -> None:
-        if self.format not in ("lerobot", "hdf5"):
-            raise ValueError(f"format must be 'lerobot' or 'hdf5', got {self.format!r}")
+        if self.format not in ("lerobot", "lerobot-v2.1", "hdf5"):
+            raise ValueError(f"format must be 'lerobot', 'lerobot-v2.1' or 'hdf5', got {self.format!r}")
         if self.size is not None and min(self.size) <= 0:
             raise ValueError(f"size must be positive, got {list(self.size)}")
         if self.previews < 0:

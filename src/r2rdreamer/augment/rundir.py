@@ -44,10 +44,12 @@ CONTROL_DIR = "control"  # staged control episodes, beside the staged episodes
 
 class RunDir:
     """``DIR`` of one augment run, identified by ``key`` (the arguments that define its output),
-    writing a dataset in ``fmt`` (``lerobot`` or ``hdf5``)."""
+    writing a dataset in ``fmt`` (``lerobot``, ``lerobot-v2.1`` or ``hdf5``; a v2.1 run stages
+    and merges v3.0 episodes and exports the merged dataset)."""
 
     def __init__(self, root: Path, key: dict[str, Any], fmt: str = "lerobot") -> None:
         self.root, self.key, self.fmt = Path(root), json.loads(json.dumps(key, default=str)), fmt
+        self.staged_fmt = "lerobot" if fmt.startswith("lerobot") else fmt
         self.staging = self.root / ".staging"
         self.scratch = self.staging / "scratch"  # per-process caches and frame buffers
         self.dataset = self.root / "dataset"
@@ -89,7 +91,7 @@ class RunDir:
         # a LeRobot run stages 1-episode LeRobot datasets: encoded by the worker that rendered
         # them, merged at the end without re-encoding
         root = self.staging / CONTROL_DIR if control else self.staging
-        return root / (episode_id if self.fmt == "lerobot" else f"{episode_id}.hdf5")
+        return root / (episode_id if self.staged_fmt == "lerobot" else f"{episode_id}.hdf5")
 
     def record(self, job_id: str, result: dict[str, Any]) -> None:
         """Record a finished job's result (written whole)."""
@@ -121,28 +123,34 @@ class RunDir:
                 continue
             path = self._staged_path(ep.episode_id, is_control)
             path.parent.mkdir(parents=True, exist_ok=True)
-            if self.fmt == "lerobot":
+            if self.staged_fmt == "lerobot":
                 write_lerobot(iter([ep]), path, overwrite=True, parallel_encoding=False)
             else:
-                write_dataset(iter([ep]), path, self.fmt, overwrite=True)
+                write_dataset(iter([ep]), path, self.staged_fmt, overwrite=True)
 
     def finish(self, episode_ids: list[str], report: dict[str, Any]) -> int:
         """Assemble the dataset from the staged episodes (in order), write the report (its
         ``seconds`` gain ``assemble``), and remove staging."""
         t0 = time.perf_counter()
         with_control = bool(episode_ids) and self._staged_path(episode_ids[0], True).exists()
-        if with_control:
-            self._assemble([self._staged_path(e, True) for e in episode_ids], self.control)
-        n = self._assemble([self._staged_path(e) for e in episode_ids], self.dataset)
+        if with_control:  # v3.0 (or HDF5) always: it holds the hole masks, which v2.1 cannot
+            self._assemble([self._staged_path(e, True) for e in episode_ids], self.control, self.staged_fmt)
+        n = self._assemble([self._staged_path(e) for e in episode_ids], self.dataset, self.fmt)
         seconds = {**report.get("seconds", {}), "assemble": time.perf_counter() - t0}
         with atomic_output(self.report, overwrite=True) as tmp:
             tmp.write_text(json.dumps({**report, "seconds": seconds, "run": self.key}, indent=1))
         shutil.rmtree(self.staging, ignore_errors=True)
         return n
 
-    def _assemble(self, staged: list[Path], out: Path) -> int:
+    def _assemble(self, staged: list[Path], out: Path, fmt: str) -> int:
         if not staged:
             return 0
-        if self.fmt == "lerobot":
+        if fmt == "lerobot":
             return merge_lerobot(staged, out, overwrite=True)
-        return write_dataset((open_dataset(p, "hdf5").episode(0) for p in staged), out, self.fmt, overwrite=True)
+        if fmt == "lerobot-v2.1":
+            from r2rdreamer.io.lerobot_v21 import export_v21
+
+            merged = self.staging / ".merged-v30"  # hidden: never taken for a staged episode
+            merge_lerobot(staged, merged, overwrite=True)
+            return export_v21(merged, out, overwrite=True)
+        return write_dataset((open_dataset(p, "hdf5").episode(0) for p in staged), out, fmt, overwrite=True)

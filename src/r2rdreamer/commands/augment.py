@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the run directory must be on storage every node reaches; see docs/scale.md)")
     p.add_argument("--episodes", default=None, help="comma-separated source episode indices (default: all)")
     p.add_argument("--size", default=None, help="WIDTHxHEIGHT of the output video (default: the source's)")
-    p.add_argument("--format", choices=("lerobot", "hdf5"), default=None, help="dataset format (default: lerobot)")
+    p.add_argument("--format", choices=("lerobot", "lerobot-v2.1", "hdf5"), default=None,
+                   help="dataset format (default: lerobot, v3.0; lerobot-v2.1 for openpi / GR00T)")
     p.add_argument("--save-control", action="store_true", help="also write the control video and hole mask")
     p.add_argument("--previews", type=int, default=None, help="preview videos per run (default 3)")
     p.add_argument("--urdf", type=Path, default=None, help="the arm's URDF, if the dataset's path is not valid here")

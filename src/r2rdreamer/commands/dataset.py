@@ -10,7 +10,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from r2rdreamer.core.episode import Episode
-from r2rdreamer.io import FORMATS, DatasetReader, output_format, write_dataset
+from r2rdreamer.io import FORMATS, OUTPUT_FORMATS, DatasetReader, detect_format, output_format, write_dataset
 from r2rdreamer.io import open_source as io_open_source
 from r2rdreamer.io.summary import summarize
 
@@ -26,8 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("src", type=Path)
     p.add_argument("dst", type=Path)
     _source_options(p)
-    p.add_argument("--format", choices=FORMATS, default=None,
-                   help="output format (default: hdf5 for *.hdf5/*.h5, else lerobot)")
+    p.add_argument("--format", choices=OUTPUT_FORMATS, default=None,
+                   help="output format (default: hdf5 for *.hdf5/*.h5, else lerobot, i.e. v3.0; lerobot-v2.1 is the "
+                        "layout openpi and GR00T read)")
+    p.add_argument("--rgb-only", action="store_true", help="leave out the cameras' depth and masks")
     p.add_argument("--overwrite", action="store_true", help="replace DST if it exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=run_convert)
@@ -55,8 +57,19 @@ def run_inspect(args: argparse.Namespace) -> int:
 def run_convert(args: argparse.Namespace) -> int:
     reader = open_source(args, args.src)
     fmt = output_format(args.dst, args.format)
+    if fmt == "lerobot-v2.1" and args.calibration is None and detect_format(args.src) == "lerobot":
+        from r2rdreamer.io.lerobot_v21 import export_v21  # tables split, video packets copied: no re-encoding
+
+        n = export_v21(args.src, args.dst, rgb_only=args.rgb_only, overwrite=args.overwrite)
+        print(f"wrote {n} episodes to {args.dst} ({fmt})")
+        return 0
     quiet = args.quiet or not sys.stderr.isatty()
-    n = write_dataset(_progress(reader, quiet), args.dst, fmt, overwrite=args.overwrite)
+    episodes = _progress(reader, quiet)
+    if args.rgb_only:
+        from r2rdreamer.io.lerobot_v21 import rgb_only_episode
+
+        episodes = map(rgb_only_episode, episodes)
+    n = write_dataset(episodes, args.dst, fmt, overwrite=args.overwrite)
     print(f"wrote {n} episodes to {args.dst} ({fmt})")
     return 0
 

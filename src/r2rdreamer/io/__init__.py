@@ -19,9 +19,10 @@ from r2rdreamer.io.metadata import DatasetMeta, load_calibration
 from r2rdreamer.io.robomimic import HDF5_SUFFIXES, RobomimicReader, is_hdf5_dataset, write_robomimic
 
 FORMATS = ("lerobot", "hdf5", "folder")
+OUTPUT_FORMATS = FORMATS + ("lerobot-v2.1",)  # v2.1 is written (for openpi / GR00T), not read
 _READERS = {"lerobot": LeRobotReader, "hdf5": RobomimicReader, "folder": FolderReader}
 
-__all__ = ["FORMATS", "DatasetMeta", "DatasetReader", "detect_format", "load_calibration", "open_dataset",
+__all__ = ["FORMATS", "OUTPUT_FORMATS", "DatasetMeta", "DatasetReader", "detect_format", "load_calibration", "open_dataset",
            "open_source", "output_format", "write_dataset"]
 
 
@@ -47,8 +48,8 @@ def detect_format(path: Path) -> str:
 def output_format(path: Path, requested: str | None) -> str:
     """Format to write at ``path``: the requested one, else ``hdf5`` for ``*.hdf5``/``*.h5``, else ``lerobot``."""
     if requested:
-        if requested not in FORMATS:
-            raise InputError(f"unknown format {requested!r}; expected one of {FORMATS}", "--format")
+        if requested not in OUTPUT_FORMATS:
+            raise InputError(f"unknown format {requested!r}; expected one of {OUTPUT_FORMATS}", "--format")
         return requested
     return "hdf5" if Path(path).suffix.lower() in HDF5_SUFFIXES else "lerobot"
 
@@ -71,7 +72,11 @@ def write_dataset(episodes: Iterable[Episode], path: Path, format: str, overwrit
         return write_robomimic(episodes, path, overwrite)
     if format == "folder":
         return write_folder(episodes, path, overwrite)
-    raise InputError(f"unknown format {format!r}; expected one of {FORMATS}", "--format")
+    if format == "lerobot-v2.1":
+        from r2rdreamer.io.lerobot_v21 import write_lerobot_v21
+
+        return write_lerobot_v21(episodes, path, overwrite)
+    raise InputError(f"unknown format {format!r}; expected one of {OUTPUT_FORMATS}", "--format")
 
 
 def open_source(path: Path, format: str | None = None, calibration: Path | str | None = None) -> DatasetReader:
