@@ -25,13 +25,13 @@ from tqdm import tqdm
 from r2rdreamer import __version__
 from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.augment.jobs import JobResult, SourceSpec, run_jobs
-from r2rdreamer.augment.previews import placement_map
 from r2rdreamer.augment.render import augmented_id, check_source
 from r2rdreamer.augment.report import check_produced, run_report
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.completion.registry import check_completion
 from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io import open_source
+from r2rdreamer.utils.plots import placement_map
 
 
 @dataclass(frozen=True)

@@ -1,37 +1,61 @@
-"""Small plots written as PNG with OpenCV (no plotting library is a dependency)."""
+"""The plots the project writes, as PNG with matplotlib's Agg backend (no display needed):
+the training loss, success against the number of demos, and the placement map of a run.
+
+The same inputs give the same bytes (no timestamp in the file), so a resumed run's plots equal
+an uninterrupted run's.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+COLORS = ("#1450c8", "#dc1e1e", "#28962a", "#962896", "#e08a00", "#008b8b")  # one per series / object
+METADATA = {"Software": None}  # no version string: the bytes depend on the data alone
 
-def loss_plot(losses: list[float], path: Path, size: tuple[int, int] = (640, 360)) -> None:
-    """The loss curve (raw in grey, running mean in blue, log scale) as a PNG."""
-    w, h = size
-    img = np.full((h, w, 3), 255, np.uint8)
-    if len(losses) > 1:
-        y = np.log10(np.maximum(np.asarray(losses, np.float64), 1e-8))
+
+def _figure(size: tuple[float, float]):
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=100)
+    return fig, fig.add_subplot()
+
+
+def _save(fig, path: Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, format="png", metadata=METADATA)
+
+
+def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4, 3.6)) -> None:
+    """The training loss against the step (log scale): every step in grey, the running mean
+    over about 2 % of the steps in blue."""
+    fig, ax = _figure(size)
+    y = np.maximum(np.asarray(losses, np.float64), 1e-8)
+    if len(y):
+        steps = np.arange(1, len(y) + 1)
         k = max(1, len(y) // 50)
-        smooth = np.convolve(y, np.ones(k) / k, mode="valid")
-        lo, hi = float(y.min()), float(y.max()) + 1e-9
-
-        def pts(v: np.ndarray, offset: int) -> np.ndarray:
-            xs = 40 + (np.arange(len(v)) + offset) * (w - 60) / max(1, len(y) - 1)
-            ys = h - 30 - (v - lo) * (h - 60) / (hi - lo)
-            return np.stack([xs, ys], 1).astype(np.int32)
-
-        cv2.polylines(img, [pts(y, 0)], False, (190, 190, 190), 1)
-        cv2.polylines(img, [pts(smooth, k // 2)], False, (200, 80, 20), 2)
-        cv2.putText(img, f"log10 loss {hi:.2f} .. {lo:.2f}, {len(y)} steps", (40, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                    (0, 0, 0), 1)
-    cv2.imwrite(str(path), img)
+        ax.plot(steps, y, color="#bdbdbd", linewidth=0.6, label="per step")
+        if len(y) >= k:
+            mean = np.convolve(y, np.ones(k) / k, mode="valid")
+            ax.plot(steps[k - 1:], mean, color=COLORS[0], linewidth=1.6, label=f"mean of {k}")
+        ax.set_yscale("log")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.set_title(f"{len(y)} steps, last mean {y[-k:].mean():.4g}", fontsize=9)
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss")
+    ax.grid(True, which="both", alpha=0.3)
+    _save(fig, path)
 
 
 def success_plot(series: dict[str, list[tuple[float, float, float, float]]], path: Path, title: str = "",
-                 size: tuple[int, int] = (640, 400)) -> None:
+                 size: tuple[float, float] = (6.4, 4.0)) -> None:
     """Success rate against the number of source demos, one colour per series.
 
     Args:
@@ -39,32 +63,75 @@ def success_plot(series: dict[str, list[tuple[float, float, float, float]]], pat
             series with several points is joined by a line, every point has its interval bar.
         path: the PNG written. The x axis is logarithmic (1 to the largest count).
     """
-    w, h = size
-    left, right, top, bottom = 60, 20, 40, 50
-    img = np.full((h, w, 3), 255, np.uint8)
-    xmax = max((p[0] for pts in series.values() for p in pts), default=1.0)
-    span = np.log(max(xmax, 2.0))
-
-    def at(x: float, y: float) -> tuple[int, int]:
-        return (int(left + np.log(max(x, 1.0)) / span * (w - left - right)), int(h - bottom - y * (h - top - bottom)))
-
-    cv2.rectangle(img, at(1, 0), at(xmax, 1), (0, 0, 0), 1)
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    for y in (0.0, 0.25, 0.5, 0.75, 1.0):
-        cv2.putText(img, f"{int(100 * y)}%", (8, at(1, y)[1] + 4), font, 0.4, (0, 0, 0), 1)
+    fig, ax = _figure(size)
+    for i, (name, points) in enumerate(series.items()):
+        pts = np.asarray(sorted(points), np.float64).reshape(-1, 4)
+        c = COLORS[i % len(COLORS)]
+        err = np.vstack([pts[:, 1] - pts[:, 2], pts[:, 3] - pts[:, 1]])
+        ax.errorbar(pts[:, 0], pts[:, 1], yerr=err, color=c, marker="o", markersize=7 + 3 * i,
+                    markerfacecolor=c if i == 0 else "none", linestyle="-" if len(pts) > 1 else "none",
+                    linewidth=1.6, capsize=4, label=name)
     ticks = sorted({p[0] for pts in series.values() for p in pts})
-    for x in ticks:
-        cv2.putText(img, f"{x:g}", (at(x, 0)[0] - 6, h - bottom + 18), font, 0.4, (0, 0, 0), 1)
-    cv2.putText(img, "source demos", (w // 2 - 50, h - 12), font, 0.45, (0, 0, 0), 1)
-    cv2.putText(img, title, (left, 24), font, 0.5, (0, 0, 0), 1)
-    colours = [(200, 80, 20), (30, 30, 220), (40, 150, 40), (150, 40, 150)]
-    for i, (name, pts) in enumerate(series.items()):
-        c = colours[i % len(colours)]
-        pts = sorted(pts)
-        if len(pts) > 1:
-            cv2.polylines(img, [np.array([at(x, r) for x, r, _, _ in pts], np.int32)], False, c, 2)
-        for x, r, lo, hi in pts:
-            cv2.line(img, at(x, lo), at(x, hi), c, 1)
-            cv2.circle(img, at(x, r), 5 + 4 * i, c, -1 if i == 0 else 2)  # rings stay visible over dots
-        cv2.putText(img, name, (w - right - 230, top + 18 + 18 * i), font, 0.45, c, 1)
-    cv2.imwrite(str(path), img)
+    ax.set_xscale("log")
+    if ticks:
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.set_xlim(0.8, max(ticks) * 1.25)
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_yticks([0, 0.25, 0.5, 0.75, 1.0], ["0%", "25%", "50%", "75%", "100%"])
+    ax.set_xlabel("source demos")
+    ax.set_ylabel("full success (95% interval)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    _save(fig, path)
+
+
+def placement_map(path: Path, pivots: Mapping[str, np.ndarray], placements: Iterable[Mapping[str, np.ndarray]],
+                  table: tuple[float, float, float, float],
+                  evaluation: Iterable[Mapping[str, np.ndarray]] | None = None) -> None:
+    """The table seen from above, as from the robot's base (world x away from the robot, up;
+    world y to the left), metric axes: the table's outline (``table`` = ``x0, x1, y0, y1``,
+    metres), each object's source centre (``pivots``, a black ring), where each augmented demo
+    moved it (``placements``: per demo ``{name: edit transform (4, 4)}`` applied to the source
+    centre, a dot), the box those placements span (dashed), and, when given, the evaluation
+    configurations' object positions (``evaluation``: ``{name: T_world_obj}``, crosses)."""
+    from matplotlib.patches import Rectangle
+
+    x0, x1, y0, y1 = table
+    aspect = (x1 - x0) / max(y1 - y0, 1e-6)
+    fig, ax = _figure((6.4, float(np.clip(6.4 * aspect, 3.0, 9.0))))
+    ax.add_patch(Rectangle((y0, x0), y1 - y0, x1 - x0, fill=False, edgecolor="#555555", linewidth=1.2,
+                           label="table"))
+    centres = {k: np.asarray(v, dtype=np.float64) for k, v in pivots.items()}
+    names = sorted(centres)
+    moved: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    for placement in placements:
+        for name, T in placement.items():
+            if name in centres:
+                T = np.asarray(T, dtype=np.float64)
+                moved[name].append(T[:3, :3] @ centres[name] + T[:3, 3])
+    for i, name in enumerate(names):
+        c = COLORS[i % len(COLORS)]
+        if moved[name]:
+            p = np.asarray(moved[name])
+            ax.scatter(p[:, 1], p[:, 0], s=10, color=c, label=f"{name} ({len(p)} placements)")
+            lo, hi = p.min(axis=0), p.max(axis=0)
+            ax.add_patch(Rectangle((lo[1], lo[0]), hi[1] - lo[1], hi[0] - lo[0], fill=False, edgecolor=c,
+                                   linestyle="--", linewidth=0.9))
+        ax.scatter([centres[name][1]], [centres[name][0]], s=90, facecolors="none", edgecolors="black", linewidths=1.5)
+    if evaluation is not None:
+        for j, config in enumerate(evaluation):
+            for name, T in config.items():
+                if name in centres:
+                    T = np.asarray(T, dtype=np.float64)
+                    ax.scatter([T[1, 3]], [T[0, 3]], marker="x", s=22, color=COLORS[names.index(name) % len(COLORS)],
+                               alpha=0.6, label="evaluation configurations" if j == 0 and name == names[0] else None)
+    ax.scatter([], [], s=90, facecolors="none", edgecolors="black", label="source centre")
+    ax.set_xlim(y1 + 0.02, y0 - 0.02)  # +y on the left, as seen from the robot's base
+    ax.set_ylim(x0 - 0.02, x1 + 0.02)
+    ax.set_aspect("equal")
+    ax.set_xlabel("world y (m)")
+    ax.set_ylabel("world x (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    _save(fig, path)
