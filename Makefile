@@ -11,7 +11,7 @@ export HF_DATASETS_OFFLINE := 1
 # sam2's optional CUDA extension only speeds up mask post-processing; skip compiling it.
 export SAM2_BUILD_CUDA := 0
 
-.PHONY: install demo test clean
+.PHONY: install demo test clean browser
 
 $(STAMP): pyproject.toml
 	@test -n "$(PYTHON312)" || { echo "error: python3.12 not found (lerobot 0.6 requires Python 3.12)"; exit 2; }
@@ -25,7 +25,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/r2rdreamer demo --out demo_output
 
-test: $(STAMP)
+# The report page's browser test needs Chromium (Debian's package); installed where this can.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ] && \
+		apt-get update -qq >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1; } || \
+		echo "note: no Chromium could be installed; the report page's browser test will skip"
+
+test: $(STAMP) browser
 	$(PY) -m pytest -q
 
 clean:

@@ -19,7 +19,7 @@ from r2rdreamer.core.errors import InputError
 COMMAND_MODULES = ("r2rdreamer.commands.dataset", "r2rdreamer.commands.plan", "r2rdreamer.commands.augment",
                    "r2rdreamer.commands.score", "r2rdreamer.commands.sim", "r2rdreamer.commands.demo",
                    "r2rdreamer.commands.completion", "r2rdreamer.commands.segment", "r2rdreamer.commands.depth", "r2rdreamer.commands.policy",
-                   "r2rdreamer.commands.calibrate")
+                   "r2rdreamer.commands.calibrate", "r2rdreamer.commands.report")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from r2rdreamer import __version__
 from r2rdreamer.augment.config import RunConfig
+from r2rdreamer.augment.html import write_html_report
 from r2rdreamer.augment.jobs import JobResult, SourceSpec, run_jobs
 from r2rdreamer.augment.render import augmented_id, check_source
 from r2rdreamer.augment.report import check_produced, run_report
@@ -171,6 +172,7 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
     report = {**run_report(results, "ray" if ray_address is not None else workers, config.output.format, completion,
                            config.digest()), "warnings": notes}
     run.finish(report["episodes"], report)
+    write_html_report(run.root)  # before the check: a run that produced nothing shows why
     check_produced(report, run)
     if masked is not None:
         shutil.rmtree(masked, ignore_errors=True)  # the masked source is rebuilt from the prompts if asked again

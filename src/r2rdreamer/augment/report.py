@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
+import numpy as np
+
 from r2rdreamer.augment.jobs import JobResult
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.core.errors import InputError
@@ -40,6 +42,7 @@ def run_report(results: list[JobResult], workers: int | str, fmt: str, completio
             failed.setdefault(r.source, []).append({"augment_index": r.augment_index, "attempts": r.attempts,
                                                    "rejections": r.rejections})
     produced = [r.episode_id for r in results if r.episode_id is not None]
+    placements = {r.episode_id: placed_objects(r) for r in results if r.episode_id is not None}
     return {
         "requested": len(results), "produced": len(produced), "attempts": sum(r.attempts for r in results),
         "rejections": {r: rejections[r] for r in REASONS if rejections[r]}, "advice": advice(details),
@@ -51,8 +54,21 @@ def run_report(results: list[JobResult], workers: int | str, fmt: str, completio
         "per_node": {k: {**v, "seconds": {s: round(t, 3) for s, t in v["seconds"].items()}}
                      for k, v in sorted(per_node.items())},
         "workers": workers, "format": fmt, "completion": completion,
-        "config": config_digest, "episodes": produced,
+        "config": config_digest, "episodes": produced, "placements": placements,
     }
+
+
+def placed_objects(result: JobResult) -> dict[str, dict[str, float]]:
+    """Per object of a produced episode, where its source centre was placed (world ``x``, ``y``
+    in metres) and the edit's turn about the vertical (``yaw_deg``)."""
+    out = {}
+    for name, T in result.placement.items():
+        T = np.asarray(T, dtype=np.float64)
+        pivot = np.asarray(result.pivots.get(name, np.zeros(3)), dtype=np.float64)
+        x, y, _ = T[:3, :3] @ pivot + T[:3, 3]
+        out[name] = {"x": round(float(x), 4), "y": round(float(y), 4),
+                     "yaw_deg": round(float(np.degrees(np.arctan2(T[1, 0], T[0, 0]))), 2)}
+    return out
 
 
 def check_produced(report: dict[str, Any], run: RunDir) -> None:

@@ -53,6 +53,7 @@ def prepare_out(out: Path) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.record import record_demos
+    from r2rdreamer.augment.html import write_html_report
     from r2rdreamer.sim.replay import Judge, report
     from r2rdreamer.sim.tasks import make_task
 
@@ -82,8 +83,9 @@ def run_demo(args: argparse.Namespace) -> int:
     judge = Judge()
     summary = report([judge.replay(ep)[0] for ep in open_dataset(augmented / "dataset")])
     (out / "replay_report.json").write_text(json.dumps(summary, indent=1))
+    page = write_html_report(augmented, out / "replay_report.json")  # now with each episode's verdict
     print(f"\naugmented demos replayed in the simulator: success rate {summary['success_rate']:.2f} "
-          f"({summary['successes']}/{summary['episodes']}) -> {out / 'replay_report.json'}")
+          f"({summary['successes']}/{summary['episodes']}) -> {out / 'replay_report.json'}; look at the run: {page}")
     print(f"source demo:       {source.resolve()}")
     print(f"augmented dataset: {(augmented / 'dataset').resolve()} (LeRobot)")
     print(f"previews:          {(augmented / 'previews').resolve()}")
