@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@test -n "$(PYTHON312)" || { echo "error: python3.12 not found (lerobot 0.6 requires Python 3.12)"; exit 2; }
 	@test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray]'
+	$(PY) -m pip install --quiet -e '.[dev,ray,view]'
 	@touch $(STAMP)
 
 install: $(STAMP)

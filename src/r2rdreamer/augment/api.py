@@ -31,6 +31,7 @@ from r2rdreamer.augment.report import check_produced, run_report
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.completion.registry import check_completion
 from r2rdreamer.core.errors import InputError, input_context
+from r2rdreamer.core.mapping import to_mapping
 from r2rdreamer.io import open_source
 from r2rdreamer.utils.plots import placement_map
 
@@ -170,7 +171,12 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
                                       seed=seed, run_root=str(out), run_key=run.key)
         results = _run_sources(run, run_source, make_spec, reader, indices, num, config.output.previews, src, progress)
     report = {**run_report(results, "ray" if ray_address is not None else workers, config.output.format, completion,
-                           config.digest()), "warnings": notes}
+                           config.digest()), "warnings": notes,
+              # what re-plans an episode (r2rdreamer view): the whole config and how the source was read
+              "config_mapping": to_mapping(config),
+              "inputs": {"source": str(Path(src).resolve()), "from_format": from_format,
+                         "calibration": str(Path(calibration).resolve()) if calibration else None,
+                         "urdf": str(Path(urdf).resolve()) if urdf else None, "prompts": prompts is not None}}
     run.finish(report["episodes"], report)
     write_html_report(run.root)  # before the check: a run that produced nothing shows why
     check_produced(report, run)
