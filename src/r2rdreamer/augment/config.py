@@ -26,14 +26,19 @@ class OutputConfig:
         previews: how many augmented episodes per run get a side-by-side preview video.
         format: ``lerobot`` (v3.0, default), ``lerobot-v2.1`` (the layout openpi and GR00T
             read; the control episodes stay v3.0) or ``hdf5`` (robomimic-style) for the dataset.
+        crf: the LeRobot RGB videos' quality (AV1 CRF 0-63, lower is better and larger; null:
+            lerobot's default, 30). The size / PSNR trade-off is in docs/augment.md.
     """
 
     size: tuple[int, int] | None = None
     save_control: bool = False
     previews: int = 3
     format: str = "lerobot"
+    crf: int | None = None
 
     def __post_init__(self) -> None:
+        if self.crf is not None and not 0 <= self.crf <= 63:
+            raise ValueError(f"crf must be in 0..63 (AV1) or null, got {self.crf}")
         if self.format not in ("lerobot", "lerobot-v2.1", "hdf5"):
             raise ValueError(f"format must be 'lerobot', 'lerobot-v2.1' or 'hdf5', got {self.format!r}")
         if self.size is not None and min(self.size) <= 0:

@@ -99,7 +99,7 @@ class SourceJobs:
         t0 = time.perf_counter()
         self.episode = open_source(Path(spec.dataset), spec.from_format, spec.calibration).episode(spec.index)
         robot = robot_model(self.episode.robot.description, spec.urdf)
-        self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format)
+        self.run = RunDir(Path(spec.run_root), spec.run_key, cfg.output.format, cfg.output.crf)
         self.cache = ObjectCache(self.run.scratch)
         self.scene = SourceScene(self.episode, robot, cfg.camera, fuse_environment=cfg.fuse_background,
                                  cache=self.cache)

@@ -47,9 +47,10 @@ class RunDir:
     writing a dataset in ``fmt`` (``lerobot``, ``lerobot-v2.1`` or ``hdf5``; a v2.1 run stages
     and merges v3.0 episodes and exports the merged dataset)."""
 
-    def __init__(self, root: Path, key: dict[str, Any], fmt: str = "lerobot") -> None:
+    def __init__(self, root: Path, key: dict[str, Any], fmt: str = "lerobot", crf: int | None = None) -> None:
         self.root, self.key, self.fmt = Path(root), json.loads(json.dumps(key, default=str)), fmt
         self.staged_fmt = "lerobot" if fmt.startswith("lerobot") else fmt
+        self.crf = crf  # the staged LeRobot episodes' RGB quality (the merge copies their streams)
         self.staging = self.root / ".staging"
         self.scratch = self.staging / "scratch"  # per-process caches and frame buffers
         self.dataset = self.root / "dataset"
@@ -124,7 +125,7 @@ class RunDir:
             path = self._staged_path(ep.episode_id, is_control)
             path.parent.mkdir(parents=True, exist_ok=True)
             if self.staged_fmt == "lerobot":
-                write_lerobot(iter([ep]), path, overwrite=True, parallel_encoding=False)
+                write_lerobot(iter([ep]), path, overwrite=True, parallel_encoding=False, rgb_crf=self.crf)
             else:
                 write_dataset(iter([ep]), path, self.staged_fmt, overwrite=True)
 

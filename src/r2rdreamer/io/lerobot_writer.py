@@ -29,17 +29,20 @@ from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, camera_calibr
 
 
 def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,
-                  depth_max: float = DEFAULT_DEPTH_MAX_M, parallel_encoding: bool = True) -> int:
+                  depth_max: float = DEFAULT_DEPTH_MAX_M, parallel_encoding: bool = True,
+                  rgb_crf: float | None = None) -> int:
     """Write episodes with ``LeRobotDataset.create / add_frame / save_episode / finalize``.
 
     Depth beyond ``depth_max`` metres is stored as invalid (0), never clipped to a wrong value.
+    ``rgb_crf``: the RGB videos' quality (AV1 CRF, lower is better and larger; None: lerobot's
+    default, 30); depth stays lossless.
     ``parallel_encoding`` lets lerobot encode an episode's videos in one process each; a
     caller that already runs one writer per core passes False (each of those processes is a
     fresh interpreter). Returns the number of episodes written.
     """
     dst = Path(dst)
     with atomic_output(dst, overwrite) as tmp:
-        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max, parallel_encoding)
+        sink = LeRobotSink(tmp, repo_id or f"local/{dst.name}", depth_max, parallel_encoding, rgb_crf)
         try:
             for ep in episodes:
                 sink.add(ep)
@@ -56,16 +59,16 @@ class LeRobotSink:
     """Appends whole episodes to a new LeRobot dataset at ``root``; ``close`` finalises it."""
 
     def __init__(self, root: Path, repo_id: str, depth_max: float = DEFAULT_DEPTH_MAX_M,
-                 parallel_encoding: bool = True) -> None:
+                 parallel_encoding: bool = True, rgb_crf: float | None = None) -> None:
         quiet_lerobot()
-        self.root, self.repo_id, self.depth_max = Path(root), repo_id, depth_max
+        self.root, self.repo_id, self.depth_max, self.rgb_crf = Path(root), repo_id, depth_max, rgb_crf
         self.parallel_encoding = parallel_encoding
         self.ds: Any = None
         self.first: Episode | None = None
         self.episode_infos: list[dict[str, Any]] = []
 
     def _create(self, ep: Episode) -> None:
-        from lerobot.configs.video import DepthEncoderConfig
+        from lerobot.configs.video import DepthEncoderConfig, RGBEncoderConfig
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         depth_encoder = DepthEncoderConfig(depth_min=0.0, depth_max=self.depth_max, use_log=False,
@@ -74,6 +77,7 @@ class LeRobotSink:
             self.repo_id, fps=_int_fps(ep.fps), features=_features(ep), root=self.root, use_videos=True,
             video_backend="pyav", robot_type=ep.robot.description.name,
             depth_encoder=depth_encoder,
+            rgb_encoder=None if self.rgb_crf is None else RGBEncoderConfig(crf=self.rgb_crf),  # None: lerobot's own
         )
         self.first = ep
 
