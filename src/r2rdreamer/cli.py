@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from r2rdreamer import __version__
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.utils.library_warnings import quiet_library_warnings
 
 COMMAND_MODULES = ("r2rdreamer.commands.dataset", "r2rdreamer.commands.plan", "r2rdreamer.commands.augment",
                    "r2rdreamer.commands.score", "r2rdreamer.commands.sim", "r2rdreamer.commands.demo",
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    quiet_library_warnings()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

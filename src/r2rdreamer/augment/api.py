@@ -25,6 +25,7 @@ from tqdm import tqdm
 from r2rdreamer import __version__
 from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.augment.html import write_html_report
+from r2rdreamer.augment.limits import check_disk, check_out_path, check_size
 from r2rdreamer.augment.jobs import JobResult, SourceSpec, run_jobs
 from r2rdreamer.augment.render import augmented_id, check_source
 from r2rdreamer.augment.report import check_produced, run_report
@@ -129,6 +130,8 @@ def _job_runner(address: str | None, completion: str, workers: int,
 def _augment(src, out, num, seed, config, completion, workers, episodes, from_format, calibration, urdf, prompts,
              progress, warn, ray_address: str | None) -> AugmentResult:
     check_completion(completion, config.completion)
+    check_out_path(out, src)
+    check_size(config.output.size)
     calibration = Path(calibration) if calibration else None
     reader = open_source(src, from_format, calibration)
     key_source: dict[str, Any] = {"source": str(src.resolve())}
@@ -146,8 +149,15 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
     bad = [i for i in indices if not 0 <= i < len(reader)]
     if bad:
         raise InputError(f"episode {bad[0]} out of range (the dataset has {len(reader)})", "--episodes")
+    frames = 0
     for i in indices:  # every bad source is reported before anything is written
-        check_source(reader.episode(i), config, f"{src}: episode {i}")
+        ep = reader.episode(i)
+        check_source(ep, config, f"{src}: episode {i}")
+        frames = max(frames, ep.num_frames)
+    if indices:
+        cam = reader.episode(indices[0]).cameras[config.camera or next(iter(reader.episode(indices[0]).cameras))]
+        check_disk(out, frames, tuple(config.output.size or cam.image_size), num * len(indices),
+                   1 if ray_address is not None else workers, config.output.save_control)
     notes = calibration_warnings(reader.episode(indices[0]), config, str(src), urdf) if indices else []
     for note in notes:
         warn(note)

@@ -17,6 +17,7 @@ from r2rdreamer.perception import BACKENDS, make_segmenter
 from r2rdreamer.perception.dataset import SegmentOptions, segmented
 from r2rdreamer.perception.prompts import grid_image, load_prompts
 from r2rdreamer.perception.quality import IoUReport
+from r2rdreamer.utils.images import write_image
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -92,7 +93,7 @@ def _first_frame(args, reader) -> int:
         raise InputError(f"no camera {camera!r} (have {sorted(ep.cameras)})", "--camera")
     image = grid_image(np.asarray(ep.cameras[camera].rgb[0]))
     args.first_frame.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(args.first_frame), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
+    if not write_image(args.first_frame, cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
         raise InputError("cannot write the image (use a .png path)", str(args.first_frame))
     w, h = ep.cameras[camera].image_size
     print(f"wrote {args.first_frame}: {ep.episode_id} camera {camera}, frame 0 ({w}x{h} px, grid in pixels)")

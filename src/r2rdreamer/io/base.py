@@ -57,7 +57,10 @@ def atomic_output(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     """
     dst = Path(dst)
     check_output_path(dst, overwrite)
-    dst.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"cannot be created ({err.strerror or err})", str(dst.parent)) from None
     tmp = dst.with_name(f".{dst.name}.partial-{os.getpid()}")
     _remove(tmp)
     try:

@@ -33,6 +33,7 @@ from r2rdreamer.io.metadata import (
     camera_calibration,
     load_structured_file,
 )
+from r2rdreamer.utils.images import read_image, write_image
 
 FORMAT_VERSION = 1
 EPISODE_FILE = "episode.json"
@@ -126,7 +127,7 @@ def _frame_files(folder: Path, n: int, suffixes: tuple[str, ...], what: str) -> 
 
 
 def _read_png(path: Path, flags: int) -> np.ndarray:
-    img = cv2.imread(str(path), flags)
+    img = read_image(path, flags)
     if img is None:
         raise InputError("cannot decode image (missing, truncated or corrupt)", str(path))
     return img
@@ -236,5 +237,5 @@ def _write_camera(cam: CameraStream, ep_dir: Path, name: str, depth_format: str)
 
 
 def _imwrite(path: Path, img: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), img):
+    if not write_image(path, img):
         raise OSError(f"cannot write {path}")

@@ -33,6 +33,7 @@ from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.perception.base import ObjectPrompt
+from r2rdreamer.utils.images import read_image
 
 Point = tuple[float, float]
 
@@ -105,7 +106,7 @@ def _prompt(entry: PromptEntry, path: Path, where: str, ids: dict[str, int]) -> 
 
 def _mask(value: Any, path: Path, where: str) -> np.ndarray:
     file = (path.parent / str(value)) if not Path(str(value)).is_absolute() else Path(str(value))
-    image = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
+    image = read_image(file, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise InputError(f"mask image {file} cannot be read", where)
     return (image if image.ndim == 2 else image.max(axis=2)) > 0

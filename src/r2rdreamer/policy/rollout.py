@@ -61,6 +61,14 @@ def load_run(run: Path):
     if not (run / "run.json").is_file() or not (run / "policy").is_dir():
         raise InputError("not a policy run (needs run.json and policy/: write one with `r2rdreamer policy train`)",
                          str(run))
+    missing = [f for f in ("config.json", "model.safetensors") if not (run / "policy" / f).is_file()]
+    if missing:
+        raise InputError(f"a half-made policy run: policy/ has no {' and no '.join(missing)} (an interrupted "
+                         "`policy train` or a copy that lost files)", str(run))
+    try:
+        json.loads((run / "run.json").read_text())["camera_key"]
+    except (ValueError, KeyError, TypeError) as err:
+        raise InputError(f"run.json is not a policy run's ({type(err).__name__}: {err})", str(run)) from None
     meta = json.loads((run / "run.json").read_text())
     kind = json.loads((run / "policy" / "config.json").read_text())["type"]
     policy = get_policy_class(kind).from_pretrained(run / "policy")

@@ -27,10 +27,15 @@ def one_thread_per_worker() -> Iterator[None]:
 
 
 def single_threaded() -> None:
-    """In a worker: one thread for the libraries already imported."""
+    """In a worker: one thread for the libraries already imported, and their warnings kept off
+    stderr as in the main process."""
     import sys
 
     import cv2
+
+    from r2rdreamer.utils.library_warnings import quiet_library_warnings
+
+    quiet_library_warnings()
 
     cv2.setNumThreads(1)
     if "torch" in sys.modules:  # lerobot imports it; do not import it just for this
