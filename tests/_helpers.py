@@ -61,3 +61,25 @@ def data_hashes(root) -> dict[str, str]:
     root = Path(root)
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
+
+
+def kill_once_staged_then_resume(args: list[str], out) -> None:
+    """Start the augment command line ``args`` (writing the run ``out``) in a new process group,
+    SIGKILL the group once an episode is staged, check nothing was merged, and run it again to
+    the end."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from r2rdreamer.augment.rundir import RunDir
+
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not RunDir(out, {}).staged_ids() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    assert not (out / "dataset").exists()
+    assert subprocess.run(args, capture_output=True).returncode == 0

@@ -3,15 +3,11 @@ previews, the simulator's verdict, worker-count determinism, resuming, and refus
 
 import dataclasses
 import json
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-from _helpers import data_hashes
+from _helpers import data_hashes, kill_once_staged_then_resume
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from r2rdreamer.cli import main
@@ -117,15 +113,7 @@ def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
     out = tmp_path / "killed"
     args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
             "--seed", "1", "--previews", "1", "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 300
-    while not RunDir(out, {}).staged_ids() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-    assert not (out / "dataset").exists()
-    assert subprocess.run(args, capture_output=True).returncode == 0
+    kill_once_staged_then_resume(args, out)
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")

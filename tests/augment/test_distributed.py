@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from _helpers import data_hashes
+from _helpers import data_hashes, kill_once_staged_then_resume
 
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
@@ -95,20 +95,10 @@ def test_a_killed_worker_is_retried_and_the_run_has_each_episode_once(source, ru
 def test_a_killed_driver_is_resumed_by_the_same_command(source, run, cluster, tmp_path):
     import sys
 
-    from r2rdreamer.augment.rundir import RunDir
-
     out = tmp_path / "driver"
     args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
             "--seed", "1", "--previews", "1", "--quiet", "--ray", cluster.address]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 300
-    while not RunDir(out, {}).staged_ids() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the driver only: the cluster's workers are not in its group
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-    assert not (out / "dataset").exists()
-    assert subprocess.run(args, capture_output=True).returncode == 0
+    kill_once_staged_then_resume(args, out)  # the driver only: the cluster's workers are not in its group
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
