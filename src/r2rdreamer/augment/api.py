@@ -115,11 +115,10 @@ def _job_runner(address: str | None, completion: str, workers: int,
         return lambda spec, todo: run_jobs(spec, todo, workers)
     import ray
 
-    from r2rdreamer.augment import distributed
-    from r2rdreamer.augment.distributed import run_jobs_ray
+    from r2rdreamer.augment.distributed import connect, run_jobs_ray, shutdown
 
-    if distributed.connect(address):
-        stack.callback(distributed.shutdown)
+    if connect(address):
+        stack.callback(shutdown)
     actors, gpus = 0, 0.0
     if completion == "wan":  # loaded once per GPU (or once on a CPU-only cluster), not per task
         n = int(ray.cluster_resources().get("GPU", 0))
