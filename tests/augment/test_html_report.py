@@ -2,7 +2,9 @@
 headless Chromium: no console error, every video playable, a screenshot written."""
 
 import json
+import os
 import shutil
+import signal
 import subprocess
 
 import pytest
@@ -20,10 +22,32 @@ def _browser() -> str:
     pytest.skip("no Chromium here (Debian: apt-get install chromium; `make test` installs it where it can)")
 
 
-def _headless(page, *flags: str) -> subprocess.CompletedProcess:
-    return subprocess.run([_browser(), "--headless=new", "--no-sandbox", "--disable-gpu", "--mute-audio",
-                           "--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000", *flags, page.as_uri()],
-                          capture_output=True, text=True, timeout=180)
+def _ordinary_scheduling() -> None:
+    """In the browser's process: the default time-sharing policy, whatever the test process
+    runs under (a real-time parent would hand Chromium's busy loops the whole core)."""
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def _headless(page, profile, *flags: str) -> subprocess.CompletedProcess:
+    """Run headless Chromium on ``page`` with its own profile folder, in its own process group:
+    on a timeout the whole group is killed, so no renderer outlives the test holding its pipes."""
+    args = [_browser(), "--headless=new", "--no-sandbox", "--disable-gpu", "--mute-audio", "--no-first-run",
+            f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000", *flags,
+            page.as_uri()]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_ordinary_scheduling)
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("headless Chromium did not finish in 120 s")
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # helpers (zygotes, crash handler) left behind
+        except ProcessLookupError:
+            pass
+    return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 
 def test_every_run_writes_a_report_page_with_its_summary_map_and_previews(run):
@@ -41,13 +65,15 @@ def test_every_run_writes_a_report_page_with_its_summary_map_and_previews(run):
 def test_the_page_loads_in_chromium_without_console_errors_and_its_videos_play(run, tmp_path):
     page = tmp_path / "run"
     shutil.copytree(run, page)
-    done = _headless(page / "report.html", "--autoplay-policy=no-user-gesture-required", "--dump-dom")
+    done = _headless(page / "report.html", tmp_path / "profile", "--autoplay-policy=no-user-gesture-required",
+                     "--dump-dom")
     assert done.returncode == 0, done.stderr[-2000:]
     errors = [line for line in done.stderr.splitlines() if "CONSOLE" in line and ("rror" in line or "Uncaught" in line)]
     assert not errors, errors
     assert 'data-videos-ready="1/1"' in done.stdout, done.stdout[:500]
     shot = tmp_path / "report.png"
-    assert _headless(page / "report.html", f"--screenshot={shot}", "--window-size=1200,1400").returncode == 0
+    assert _headless(page / "report.html", tmp_path / "profile", f"--screenshot={shot}",
+                     "--window-size=1200,1400").returncode == 0
     assert shot.stat().st_size > 10_000
 
 

@@ -26,6 +26,7 @@ from r2rdreamer.io.lerobot import (
     quiet_lerobot,
 )
 from r2rdreamer.io.metadata import CameraCalibration, DatasetMeta, camera_calibration
+from r2rdreamer.utils.scheduling import ordinary_scheduling
 
 
 def write_lerobot(episodes: Iterable[Episode], dst: Path, overwrite: bool = False, repo_id: str | None = None,
@@ -86,7 +87,8 @@ class LeRobotSink:
         if self.ds is None:
             self._create(ep)
         _check_compatible(self.first, ep)
-        with captured_native_stderr():  # the streaming encoders run while frames are added
+        # the streaming encoders run while frames are added (and may raise their threads to real time)
+        with captured_native_stderr(), ordinary_scheduling():
             try:
                 for frame in _frames(ep, self.depth_max):
                     self.ds.add_frame(frame)
@@ -101,7 +103,7 @@ class LeRobotSink:
     def abort(self) -> None:
         """Stop lerobot's writer so nothing writes into ``root`` after the caller removes it."""
         if self.ds is not None:
-            with captured_native_stderr(replay_on_error=False):
+            with captured_native_stderr(replay_on_error=False), ordinary_scheduling():
                 try:
                     self.ds.finalize()
                 except Exception:  # the dataset is being discarded; its own errors do not matter
@@ -110,7 +112,7 @@ class LeRobotSink:
     def close(self) -> None:
         """Finalise the dataset and write the sidecar."""
         assert self.ds is not None and self.first is not None
-        with captured_native_stderr():
+        with captured_native_stderr(), ordinary_scheduling():
             self.ds.finalize()
         first = self.first
         n_joints = first.robot.joint_positions.shape[1]
