@@ -31,7 +31,13 @@ class InputError(ValueError):
 
     def located(self, prefix: str | Path) -> "InputError":
         """Return a copy whose location is prefixed by ``prefix`` (a file or parent field)."""
-        where = f"{prefix}: {self.where}" if self.where else str(prefix)
+        prefix, where = str(prefix), self.where
+        if where and (where == prefix or where.startswith(f"{prefix}: ")):
+            return InputError(self.message, where)  # already located there: name it once
+        root = prefix.split(": ", 1)[0].rstrip("/")
+        if root and where and where.startswith(f"{root}/"):
+            where = where[len(root) + 1:]  # a file under the prefix's folder: named relative to it
+        where = f"{prefix}: {where}" if where else prefix
         return InputError(self.message, where)
 
 

@@ -30,6 +30,7 @@ from r2rdreamer.io.metadata import (
     frames_size,
     apply_meta,
     as_matrix,
+    as_positive_number,
     camera_calibration,
     load_structured_file,
 )
@@ -87,7 +88,7 @@ def _episode_from_doc(doc: dict[str, Any], ep_dir: Path) -> Episode:
     n_joints = len(meta.robot.joint_names) if meta.robot and meta.robot.joint_names else -1
     q = as_matrix(frames.get("joint_positions", []), (-1, n_joints), "frames.joint_positions")
     T_ee = as_matrix(frames["T_world_ee"], (-1, 4, 4), "frames.T_world_ee") if "T_world_ee" in frames else None
-    grip = np.asarray(frames["gripper"], dtype=np.float64) if "gripper" in frames else None
+    grip = as_matrix(frames["gripper"], (-1,), "frames.gripper") if "gripper" in frames else None
     n = len(q)
     cameras = {}
     for name, cal in meta.cameras.items():
@@ -109,7 +110,7 @@ def _episode_from_doc(doc: dict[str, Any], ep_dir: Path) -> Episode:
     return Episode(
         episode_id=str(doc.get("episode_id", ep_dir.name)),
         task=str(doc["task"]),
-        fps=float(doc["fps"]),
+        fps=as_positive_number(doc["fps"], "fps"),
         cameras=cameras,
         robot=robot,
         actions=as_matrix(doc["actions"], (n, spec.size), "actions"),

@@ -18,6 +18,7 @@ the sidecar is read with the user's ``--calibration`` file (same schema).
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from pathlib import Path
@@ -67,6 +68,7 @@ class LeRobotReader(DatasetReader):
         super().__init__(path)
         if not is_lerobot_dataset(self.path):
             raise InputError("not a LeRobot dataset (no meta/info.json)", str(self.path))
+        check_info(self.path)
         quiet_lerobot()
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -223,6 +225,35 @@ class LeRobotReader(DatasetReader):
 
 def _mask_keys(features: dict[str, Any]) -> set[str]:
     return {k for k in features if k.startswith(MASK_PREFIX)}
+
+
+# what every reader of meta/info.json needs: field -> (accepted types, what to call them)
+INFO_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "codebase_version": ((str,), "a string"), "fps": ((int, float), "a number"), "features": ((dict,), "an object"),
+    "total_episodes": ((int,), "an integer"), "total_frames": ((int,), "an integer"), "data_path": ((str,), "a string")}
+
+
+def check_info(root: Path) -> dict[str, Any]:
+    """Parse ``root/meta/info.json`` and check the fields every reader needs, so that a damaged
+    or hand-edited file is named with its field instead of surfacing as an error deep in lerobot."""
+    where = f"{root}: meta/info.json"
+    try:
+        info = json.loads((root / "meta" / "info.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"cannot parse ({str(err).splitlines()[0]})", where) from None
+    if not isinstance(info, dict):
+        raise InputError("must contain a JSON object", where)
+    for key, (types, kind) in INFO_FIELDS.items():
+        if key not in info:
+            raise InputError("missing required key", f"{where}: {key}")
+        if isinstance(info[key], bool) or not isinstance(info[key], types):
+            raise InputError(f"must be {kind}, got {info[key]!r}", f"{where}: {key}")
+    if info["fps"] <= 0:
+        raise InputError(f"must be positive, got {info['fps']!r}", f"{where}: fps")
+    for name, feat in info["features"].items():
+        if not isinstance(feat, dict) or not isinstance(feat.get("dtype"), str) or not isinstance(feat.get("shape"), list):
+            raise InputError("must be an object with a 'dtype' string and a 'shape' list", f"{where}: features.{name}")
+    return info
 
 
 def damaged_dataset_errors() -> tuple[type[BaseException], ...]:

@@ -34,6 +34,13 @@ def as_matrix(value: Any, shape: tuple[int, ...], field_name: str) -> np.ndarray
     return arr
 
 
+def as_positive_number(value: Any, field_name: str) -> float:
+    """Parse a positive finite number (``fps``, a scale); ``InputError`` naming the field otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+        raise InputError(f"must be a positive number, got {value!r}", field_name)
+    return float(value)
+
+
 @dataclass(frozen=True)
 class CameraEntry:
     """One camera as a metadata file writes it: ``K`` (3x3), ``T_world_cam`` (4x4 or per
@@ -203,6 +210,8 @@ def parse_object_names(raw: Any) -> dict[int, str]:
 def load_structured_file(path: Path) -> dict[str, Any]:
     """Read a YAML or JSON mapping, raising ``InputError`` naming the file on any problem."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a directory, not a YAML or JSON file", str(path))
     if not path.is_file():
         raise InputError("file not found", str(path))
     try:

@@ -52,6 +52,9 @@ def _features(root: Path, camera: str | None):
         raise InputError(f"no camera {key!r} (have {', '.join(cameras)})", "--camera")
     if STATE_KEY not in features or "action" not in features:
         raise InputError("needs observation.state and action features", str(root))
+    if not meta.stats or STATE_KEY not in meta.stats:
+        raise InputError(f"meta/stats.json is missing or has no {STATE_KEY} entry (the policy normalises by it); "
+                         "rewrite the dataset with `r2rdreamer convert SRC DST --format lerobot`", str(root))
     inputs = {k: features[k] for k in (key, STATE_KEY)}
     outputs = {k: f for k, f in features.items() if f.type is FeatureType.ACTION}
     return meta, key, inputs, outputs
@@ -76,11 +79,12 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
 
     dataset, out = Path(dataset), Path(out)
     if not (dataset / "meta" / "info.json").is_file():
-        raise InputError("not a LeRobot dataset (meta/info.json)", str(dataset))
+        raise InputError("not a LeRobot dataset (no meta/info.json); policy training reads LeRobot datasets: "
+                         "convert this one with `r2rdreamer convert SRC DST --format lerobot`", str(dataset))
     if out.exists():
         raise InputError("already exists", str(out))
+    first = open_dataset(dataset).episode(0)  # our reader's checks first: a damaged file gets its own message
     meta, key, inputs, outputs = _features(dataset, config.camera)
-    first = open_dataset(dataset).episode(0)
     device = pick_device(config.device)
     image_hw = tuple(inputs[key].shape[1:])
     actions = PolicyActions.make(first.action_spec, config.rotation)
