@@ -67,7 +67,7 @@ def test_depth_command_errors(holed, tmp_path, capsys):
     for argv, message in [
         (["depth", src, "--out", str(tmp_path / "o")], "exactly one of --fill-holes and --estimate"),
         (["depth", src, "--out", str(tmp_path / "o"), "--estimate", str(tmp_path)], "not a depth-estimation model"),
-        (["depth", src, "--out", str(holed / "src"), "--fill-holes"], "already exists"),
+        (["depth", src, "--out", str(holed / "src"), "--fill-holes"], "is inside the source dataset"),
     ]:
         assert main(argv) == 2
         assert message in capsys.readouterr().err

@@ -25,7 +25,7 @@ from tqdm import tqdm
 from r2rdreamer import __version__
 from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.augment.html import write_html_report
-from r2rdreamer.augment.limits import check_disk, check_out_path, check_size
+from r2rdreamer.augment.limits import check_disk, check_out_path, check_size, max_workers
 from r2rdreamer.augment.jobs import JobResult, SourceSpec, run_jobs
 from r2rdreamer.augment.render import augmented_id, check_source
 from r2rdreamer.augment.report import check_produced, run_report
@@ -96,8 +96,8 @@ def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, conf
     config = config or RunConfig()
     if num < 1:
         raise InputError("must be at least 1", "--num")
-    if workers < 1:
-        raise InputError("must be at least 1", "--workers")
+    if not 1 <= workers <= max_workers():
+        raise InputError(f"must be in 1..{max_workers()} (four processes per CPU core of this machine)", "--workers")
     if ray is not None:
         from r2rdreamer.augment.distributed import check_address
 
@@ -148,16 +148,17 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
     bad = [i for i in indices if not 0 <= i < len(reader)]
     if bad:
         raise InputError(f"episode {bad[0]} out of range (the dataset has {len(reader)})", "--episodes")
-    frames = 0
+    frames, first = 0, None
     for i in indices:  # every bad source is reported before anything is written
         ep = reader.episode(i)
         check_source(ep, config, f"{src}: episode {i}")
-        frames = max(frames, ep.num_frames)
-    if indices:
-        cam = reader.episode(indices[0]).cameras[config.camera or next(iter(reader.episode(indices[0]).cameras))]
-        check_disk(out, frames, tuple(config.output.size or cam.image_size), num * len(indices),
-                   1 if ray_address is not None else workers, config.output.save_control)
-    notes = calibration_warnings(reader.episode(indices[0]), config, str(src), urdf) if indices else []
+        frames, first = max(frames, ep.num_frames), first or ep
+    if first is not None:
+        cam = first.cameras[config.camera or next(iter(first.cameras))]
+        demos = num * len(indices)
+        check_disk(out, frames, tuple(config.output.size or cam.image_size), demos,
+                   1 if ray_address is not None else min(workers, demos), config.output.save_control)
+    notes = calibration_warnings(first, config, str(src), urdf) if first is not None else []
     for note in notes:
         warn(note)
     key = {**key_source, "episodes": indices, "num": num, "seed": seed, "completion": completion,

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import yaml
 
+from r2rdreamer.augment.limits import check_out_path
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.commands.options import parse_episodes
 from r2rdreamer.core.errors import InputError
@@ -32,6 +33,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from r2rdreamer.perception.calibrate import refine_extrinsics
     from r2rdreamer.robot.model import robot_model
 
+    check_out_path(args.out, args.src)
     if args.out.exists() and not args.overwrite:
         raise InputError("already exists (use --overwrite)", str(args.out))
     if args.frames < 2:

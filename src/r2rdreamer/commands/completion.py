@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 from pathlib import Path
 
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.commands.options import parse_size
-from r2rdreamer.core.mapping import from_mapping, to_mapping
+from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io.metadata import load_structured_file
 
@@ -80,8 +79,6 @@ def run_train(args: argparse.Namespace) -> int:
     config = dataclasses.replace(config, **given)
     if not config.pairs or not config.out:
         raise InputError("give pairs and out (--pairs / --out or in the config)", "train config")
-    Path(config.out).mkdir(parents=True, exist_ok=True)
-    (Path(config.out) / "train_config.json").write_text(json.dumps(to_mapping(config), indent=1))
     cm = train(config)
     print(f"trained to step {cm.step}; checkpoint {Path(config.out) / 'checkpoint'}, loss curve "
           f"{Path(config.out) / 'loss.png'}")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from r2rdreamer.augment.limits import check_out_path
 from r2rdreamer.core.episode import Episode
 from r2rdreamer.io import FORMATS, OUTPUT_FORMATS, DatasetReader, detect_format, output_format, write_dataset
 from r2rdreamer.io import open_source as io_open_source
@@ -55,6 +56,7 @@ def run_inspect(args: argparse.Namespace) -> int:
 
 
 def run_convert(args: argparse.Namespace) -> int:
+    check_out_path(args.dst, args.src, "dst")
     reader = open_source(args, args.src)
     fmt = output_format(args.dst, args.format)
     if fmt == "lerobot-v2.1" and args.calibration is None and detect_format(args.src) == "lerobot":

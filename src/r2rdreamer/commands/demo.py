@@ -15,6 +15,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from r2rdreamer.augment.config import RunConfig
+from r2rdreamer.augment.limits import check_disk, check_size
 from r2rdreamer.commands.options import parse_size
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset, write_dataset
@@ -51,18 +53,35 @@ def prepare_out(out: Path) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from r2rdreamer.sim.env import TabletopEnv
-    from r2rdreamer.sim.record import record_demos
-    from r2rdreamer.augment.html import write_html_report
-    from r2rdreamer.sim.replay import Judge, report
     from r2rdreamer.sim.tasks import make_task
 
     if args.episodes <= 0:
         raise InputError(f"must be positive, got {args.episodes}", "--episodes")
+    if args.num < 1:
+        raise InputError(f"must be at least 1, got {args.num}", "--num")
     task = make_task(args.task)
     size = parse_size(args.size)
     out: Path = args.out
+    check_size(size, "--size")
+    check_disk(out, 1, size, args.num * args.episodes, 1, RunConfig().output.save_control, "--num / --size")  # a bound: >= 1 frame
+    existed = out.is_dir()
     prepare_out(out)
+    try:
+        return _run(args, task, size, out)
+    except BaseException:  # a demo folder is whole or empty: never half-written
+        shutil.rmtree(out, ignore_errors=True)
+        if existed:
+            out.mkdir()
+        raise
+
+
+def _run(args: argparse.Namespace, task, size: tuple[int, int], out: Path) -> int:
+    from r2rdreamer.augment import augment
+    from r2rdreamer.augment.html import write_html_report
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.record import record_demos
+    from r2rdreamer.sim.replay import Judge, report
+
     source = out / f"{task.name}_source"
     env = TabletopEnv(task, size=size)
     n = write_dataset(record_demos(env, args.episodes, args.seed), source, "lerobot")
@@ -70,9 +89,6 @@ def run_demo(args: argparse.Namespace) -> int:
     print(f"recorded {n} {task.name} source demo(s) -> {source}\n")
     reader = open_dataset(source)
     print("\n".join(summarize(reader).lines()) + "\n")
-    from r2rdreamer.augment import augment
-    from r2rdreamer.augment.config import RunConfig
-
     augmented = out / "augmented"
     config = RunConfig()
     config = dataclasses.replace(config, output=dataclasses.replace(config.output, previews=args.num))

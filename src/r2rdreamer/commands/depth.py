@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from r2rdreamer.augment.limits import check_out_path
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.core.episode import Episode
 from r2rdreamer.core.errors import InputError, input_context
@@ -47,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_depth(args: argparse.Namespace) -> int:
     if args.fill_holes == (args.estimate is not None):
         raise InputError("give exactly one of --fill-holes and --estimate MODEL_DIR", "depth")
+    if args.max_hole is not None and args.max_hole < 1:
+        raise InputError(f"must be at least 1 px, got {args.max_hole}", "--max-hole")
+    check_out_path(args.out, args.src)
     if args.out.exists() and not args.overwrite:
         raise InputError("already exists (use --overwrite)", str(args.out))
     estimator = DepthEstimator(args.estimate, args.device) if args.estimate else None

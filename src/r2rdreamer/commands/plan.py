@@ -13,6 +13,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+from r2rdreamer.augment.limits import check_out_path
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.commands.options import parse_episodes
 from r2rdreamer.augment.config import load_run_config
@@ -46,6 +47,8 @@ def run_plan(args: argparse.Namespace) -> int:
         raise InputError("must be at least 1", "--num" if args.num < 1 else "--workers")
     config = load_run_config(args.config).editing
     reader = open_source(args, args.src)
+    if args.out is not None:
+        check_out_path(args.out, args.src)
     if args.out is not None and args.out.exists() and not args.overwrite:
         raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))
     rows, rejections, failed = [], Counter(), 0

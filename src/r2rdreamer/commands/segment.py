@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from r2rdreamer.augment.limits import check_out_path
 from r2rdreamer.commands.dataset import _source_options, open_source
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import FORMATS, write_dataset
@@ -49,6 +50,8 @@ def run_segment(args: argparse.Namespace) -> int:
         raise InputError("give --prompts (or --first-frame OUT.png to see the pixel grid first)", "--prompts")
     if args.out is None and not args.truth:
         raise InputError("give --out (the dataset to write) or --truth (score only)", "--out")
+    if args.out is not None:
+        check_out_path(args.out, args.src)
     if args.out is not None and args.out.exists() and not args.overwrite:
         raise InputError("already exists (use --overwrite)", str(args.out))
     if args.report is not None and not args.truth:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from r2rdreamer.augment.limits import check_disk, check_out_path, check_size
 from r2rdreamer.commands.options import parse_size
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import FORMATS, open_dataset, output_format, write_dataset
@@ -109,7 +110,11 @@ def run_record(args: argparse.Namespace) -> int:
     recording = conditions(args)
     fmt = output_format(args.out, args.format)
     check_output_path(args.out, args.overwrite)
-    env = TabletopEnv(task, tuple(known[n] for n in names), parse_size(args.size))
+    size = parse_size(args.size)
+    check_size(size, "--size")
+    # a lower bound (one frame a demo): a count no disk could hold is refused before recording starts
+    check_disk(args.out, 1, size, args.episodes * len(names), 1, False, "--episodes / --size")
+    env = TabletopEnv(task, tuple(known[n] for n in names), size)
     failures: list = []
     quiet = args.quiet or not sys.stderr.isatty()
     with tqdm(total=args.episodes, unit="demo", disable=quiet, file=sys.stderr) as bar:
@@ -128,6 +133,9 @@ def run_replay(args: argparse.Namespace) -> int:
     from r2rdreamer.sim.replay import Judge, report
 
     reader = open_dataset(args.dataset)
+    for field, path in (("--out", args.out), ("--render", args.render)):
+        if path is not None:
+            check_out_path(path, args.dataset, field)
     if args.render is not None:
         check_output_path(args.render, overwrite=False)
     check_output_path(args.out, overwrite=True)
