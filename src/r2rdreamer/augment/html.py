@@ -14,10 +14,10 @@ import json
 from pathlib import Path
 from typing import Any
 
+from r2rdreamer.augment.report import load_run_report
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io.base import atomic_output
 
-REPORT_JSON = "augment_report.json"
 PAGE = "report.html"
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 24px; color: #222; max-width: 1200px; }
@@ -104,13 +104,7 @@ def write_html_report(run: Path, replay: Path | None = None) -> Path:
     """Write ``RUN/report.html`` from ``RUN/augment_report.json`` and ``RUN/previews`` (whole or
     not at all); ``replay``: a ``sim replay`` report of ``RUN/dataset`` for the verdicts."""
     run = Path(run)
-    path = run / REPORT_JSON
-    if not path.is_file():
-        raise InputError(f"is not an augment run (no {REPORT_JSON}; write one with `r2rdreamer augment`)", str(run))
-    try:
-        report = json.loads(path.read_text())
-    except ValueError as err:
-        raise InputError(f"is not valid JSON ({err})", str(path)) from None
+    report = load_run_report(run)
     verdicts = _replay_verdicts(replay)
     maps = sorted((run / "previews").glob("placements_*.png")) if (run / "previews").is_dir() else []
     body = [f"<h1>Augment run {html.escape(run.name)}</h1>", _summary(report)]

@@ -4,6 +4,7 @@ candidates drawn, why they were rejected (with advice), seconds per stage, per s
 from __future__ import annotations
 
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from r2rdreamer.augment.jobs import JobResult
 from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.editing.diagnose import REASONS, advice
+from r2rdreamer.geometry.camera import transform_points
 
 
 def run_report(results: list[JobResult], workers: int | str, fmt: str, completion: str,
@@ -64,8 +66,7 @@ def placed_objects(result: JobResult) -> dict[str, dict[str, float]]:
     out = {}
     for name, T in result.placement.items():
         T = np.asarray(T, dtype=np.float64)
-        pivot = np.asarray(result.pivots.get(name, np.zeros(3)), dtype=np.float64)
-        x, y, _ = T[:3, :3] @ pivot + T[:3, 3]
+        x, y, _ = transform_points(T, result.pivots.get(name, np.zeros(3)))
         out[name] = {"x": round(float(x), 4), "y": round(float(y), 4),
                      "yaw_deg": round(float(np.degrees(np.arctan2(T[1, 0], T[0, 0]))), 2)}
     return out
@@ -78,3 +79,30 @@ def check_produced(report: dict[str, Any], run: RunDir) -> None:
         first = (report.get("advice") or ["widen or loosen editing.sampling"])[0]
         raise InputError(f"no feasible plan in {report.get('attempts', 0)} candidates (rejections: {counts}); commonest: "
                          f"{first}; see {run.report}", str(run.root))
+
+
+REPORT_JSON = "augment_report.json"
+# what every reader of a run's report needs: key -> type
+REPORT_FIELDS: dict[str, type] = {"requested": int, "produced": int, "episodes": list}
+
+
+def load_run_report(run: Path) -> dict:
+    """``RUN/augment_report.json`` parsed and checked (``InputError`` naming the file and the
+    field when it is missing, not JSON, or lacks what a reader of it needs)."""
+    import json
+
+    run = Path(run)
+    path = run / REPORT_JSON
+    if not path.is_file():
+        raise InputError(f"is not an augment run (no {REPORT_JSON}; write one with `r2rdreamer augment`)", str(run))
+    try:
+        report = json.loads(path.read_text())
+    except (ValueError, OSError) as err:
+        raise InputError(f"is not valid JSON ({err})", str(path)) from None
+    if not isinstance(report, dict):
+        raise InputError("must contain a JSON object", str(path))
+    for key, tp in REPORT_FIELDS.items():
+        if not isinstance(report.get(key), tp) or isinstance(report.get(key), bool):
+            raise InputError(f"missing or not {'a list' if tp is list else 'an integer'} (a damaged or foreign "
+                             "report; re-run augment)", f"{path}: {key}")
+    return report

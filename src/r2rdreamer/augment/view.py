@@ -17,7 +17,6 @@ The file is written whole (temporary name, then renamed); the viewer is the user
 
 from __future__ import annotations
 
-import json
 import tempfile
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import numpy as np
 from r2rdreamer.augment.config import RunConfig
 from r2rdreamer.augment.jobs import SourceJobs, SourceSpec
 from r2rdreamer.augment.render import frame_edits
+from r2rdreamer.augment.report import REPORT_JSON, load_run_report
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.mapping import from_mapping
 from r2rdreamer.io import open_dataset
@@ -40,11 +40,8 @@ def _thin(points: np.ndarray, colors: np.ndarray | None = None):
 
 
 def _run_inputs(run: Path) -> tuple[dict, RunConfig]:
-    path = run / "augment_report.json"
-    if not path.is_file():
-        raise InputError("is not an augment run (no augment_report.json; write one with `r2rdreamer augment`)",
-                         str(run))
-    report = json.loads(path.read_text())
+    path = run / REPORT_JSON
+    report = load_run_report(run)
     if "config_mapping" not in report or "inputs" not in report:
         raise InputError("was made by an older version that did not record its config; re-run augment", str(path))
     if report["inputs"].get("prompts"):

@@ -47,6 +47,28 @@ def from_mapping(cls: type[C], data: Any, where: str) -> C:
         raise InputError(str(err), where or None) from None
 
 
+def typed_settings(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]:
+    """Check ``data``'s keys and value types against dataclass ``cls``'s fields (a library's
+    config: overrides of lerobot's ``DiffusionConfig``), converting lists to tuples where the
+    field is a tuple. A field type this parser does not know passes its value through."""
+    fields = {f.name for f in dataclasses.fields(cls) if f.init}
+    try:
+        hints = typing.get_type_hints(cls)
+    except (NameError, TypeError):  # a foreign class whose annotations cannot be resolved here
+        hints = {}
+    out = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise InputError(f"not a setting of {cls.__name__}", f"{where}.{key}")
+        try:
+            out[key] = _convert(hints[key], value, f"{where}.{key}") if key in hints else value
+        except InputError:
+            raise
+        except (TypeError, ValueError):  # a type outside this parser (enums, lists, unions of several)
+            out[key] = value
+    return out
+
+
 def to_mapping(config: Any) -> Any:
     """Plain dicts / lists / scalars of a config (tuples become lists)."""
     if dataclasses.is_dataclass(config) and not isinstance(config, type):

@@ -70,8 +70,11 @@ class PolicyTrainConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
-        if self.steps < 1 or self.batch < 1 or self.save_every < 1:
-            raise ValueError("steps, batch and save_every must be >= 1")
+        for name in ("steps", "batch", "save_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.minutes is not None and not self.minutes > 0:
+            raise ValueError(f"minutes must be > 0 or null, got {self.minutes}")
         if self.min_range < 0:
             raise ValueError(f"min_range must be >= 0, got {self.min_range}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:

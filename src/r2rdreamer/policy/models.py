@@ -16,6 +16,7 @@ from typing import Any
 import torch
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.mapping import typed_settings
 from r2rdreamer.policy.config import CROP, POLICY_TYPES, PRESETS, PolicyTrainConfig
 
 
@@ -34,7 +35,7 @@ def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyT
 
     h, w = image_hw
     settings = {**PRESETS[config.preset], "crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4),
-                **(config.overrides or {})}
+                **typed_settings(DiffusionConfig, config.overrides or {}, "overrides")}
     try:
         return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
     except (TypeError, ValueError) as err:

@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.mapping import typed_settings
 
 HUB_TOKENIZER = "google/paligemma-3b-pt-224"
 PI0_SETTINGS: dict[str, Any] = dict(paligemma_variant="gemma_2b", action_expert_variant="gemma_300m",
@@ -31,7 +32,7 @@ def pi0_config(inputs, outputs, device: str, overrides: dict[str, Any] | None = 
     """lerobot's ``PI0Config`` for these features (bfloat16 on CUDA, float32 on the CPU)."""
     from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
-    settings = {**PI0_SETTINGS, "dtype": "bfloat16" if device == "cuda" else "float32", **(overrides or {})}
+    settings = {**PI0_SETTINGS, "dtype": "bfloat16" if device == "cuda" else "float32", **typed_settings(PI0Config, overrides or {}, "overrides")}
     try:
         return PI0Config(input_features=inputs, output_features=outputs, device=device, **settings)
     except (TypeError, ValueError) as err:

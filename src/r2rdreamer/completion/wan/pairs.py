@@ -25,8 +25,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.geometry.camera import transform_points
 from r2rdreamer.geometry.se3 import invert
+from r2rdreamer.io.metadata import load_structured_file
 from r2rdreamer.projection.occlusion import backside_proxy, camvis, external_occlusion_ring, self_occlusion_holes
 from r2rdreamer.projection.render import ProjectionConfig
 from r2rdreamer.scene.source import SourceScene
@@ -158,6 +160,24 @@ def _preview(path: Path, pair: dict, fps: float) -> None:
             yield np.concatenate([frame, control], axis=1)
 
     write_video(path, rows(), fps)
+
+
+def read_index(root: Path) -> list[dict]:
+    """``PAIRS/index.json``'s entries, each naming a pair file that exists (``InputError``
+    naming the file and entry otherwise)."""
+    root = Path(root)
+    path = root / "index.json"
+    if not path.is_file():
+        raise InputError("no index.json: not a pair folder (make one with `r2rdreamer completion pairs`)", str(root))
+    pairs = load_structured_file(path).get("pairs")
+    if not isinstance(pairs, list) or not pairs:
+        raise InputError("must be a non-empty list of pairs", f"{path}: pairs")
+    for k, entry in enumerate(pairs):
+        if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
+            raise InputError("must be an object with a 'file' string", f"{path}: pairs[{k}]")
+        if not (root / entry["file"]).is_file():
+            raise InputError(f"{entry['file']} is missing", f"{path}: pairs[{k}].file")
+    return pairs
 
 
 def load_pair(root: Path, entry: dict) -> dict:

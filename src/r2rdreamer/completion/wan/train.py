@@ -26,8 +26,9 @@ from r2rdreamer.completion.wan.model import CompletionModel
 from r2rdreamer.completion.wan.latents import latent_mask, video_tensor
 from r2rdreamer.completion.wan.lora import add_lora, lora_parameters
 from r2rdreamer.completion.wan.loss import noised, weighted_flow_matching
-from r2rdreamer.completion.wan.pairs import load_pair
+from r2rdreamer.completion.wan.pairs import load_pair, read_index
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.mapping import to_mapping
 from r2rdreamer.utils.device import pick_device
 from r2rdreamer.utils.plots import loss_plot
 
@@ -99,13 +100,8 @@ def _parameters(cm: CompletionModel, config: TrainConfig) -> list[torch.nn.Param
 def train(config: TrainConfig, log=print) -> CompletionModel:
     """Run (or resume) training; returns the trained model (also saved under ``out``)."""
     pairs_root, out = Path(config.pairs), Path(config.out)
-    index_path = pairs_root / "index.json"
-    if not index_path.is_file():
-        raise InputError("no index.json: not a pair folder (make one with `r2rdreamer completion pairs`)",
-                         str(pairs_root))
-    entries = json.loads(index_path.read_text())["pairs"]
+    entries = read_index(pairs_root)
     device = pick_device(config.device)
-    out.mkdir(parents=True, exist_ok=True)
     state_path, ckpt = out / "train_state.pt", out / "checkpoint"
     resume = state_path.is_file() and ckpt.is_dir()
     if resume:
@@ -116,6 +112,8 @@ def train(config: TrainConfig, log=print) -> CompletionModel:
         cm = build(config.preset, config.seed, config.overrides)
     else:
         raise InputError("give a preset or an init checkpoint", "preset")
+    out.mkdir(parents=True, exist_ok=True)  # only once the inputs have been read: a refusal writes nothing
+    (out / "train_config.json").write_text(json.dumps(to_mapping(config), indent=1))
     cm.to(device)
     if config.grad_checkpointing and device == "cuda":
         cm.model.transformer.enable_gradient_checkpointing()
