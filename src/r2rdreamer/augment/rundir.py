@@ -68,7 +68,9 @@ class RunDir:
                 raise InputError("holds an unfinished augment run with other arguments (source, seed, number or "
                                  "config); use another --out or delete it", str(self.root))
             shutil.rmtree(self.scratch, ignore_errors=True)  # left by a killed run
-            for partial in list(self.staging.rglob(".*.partial-*")):  # what a killed worker was writing
+            # what a killed worker was writing, and a killed merge's temporary or replaced outputs
+            litter = [*self.staging.rglob(".*.partial-*"), *self.root.glob(".*.partial-*"), *self.root.glob(".*.old-*")]
+            for partial in litter:
                 shutil.rmtree(partial, ignore_errors=True) if partial.is_dir() else partial.unlink(missing_ok=True)
             return True
         if self.report.is_file() and (self.dataset.exists() or self.finished_report().get("produced") == 0):
