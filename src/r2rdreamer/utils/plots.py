@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from r2rdreamer.geometry.camera import transform_points
+
 COLORS = ("#1450c8", "#dc1e1e", "#28962a", "#962896", "#e08a00", "#008b8b")  # one per series / object
 METADATA = {"Software": None}  # no version string: the bytes depend on the data alone
 
@@ -109,7 +111,7 @@ def placement_map(path: Path, pivots: Mapping[str, np.ndarray], placements: Iter
         for name, T in placement.items():
             if name in centres:
                 T = np.asarray(T, dtype=np.float64)
-                moved[name].append(T[:3, :3] @ centres[name] + T[:3, 3])
+                moved[name].append(transform_points(T, centres[name]))
     for i, name in enumerate(names):
         c = COLORS[i % len(COLORS)]
         if moved[name]:
