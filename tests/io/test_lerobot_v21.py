@@ -24,7 +24,7 @@ def _convert_back(v21, tmp_path):
     return root
 
 
-def test_v21_export_converts_back_with_lerobot_to_the_same_frames_actions_and_tasks(written, tmp_path, capsys):
+def test_v21_export_converts_back_with_lerobot_to_the_same_frames_actions_and_tasks(written, tmp_path):
     src = written["lerobot"]  # two episodes with RGB, depth and masks
     v21 = tmp_path / "v21"
     assert main(["convert", str(src), str(v21), "--format", "lerobot-v2.1", "--rgb-only"]) == 0

@@ -109,7 +109,7 @@ def _job(spec: SourceSpec, prepared: PreparedSource, index: int, report_setup: b
         for old in _restored.values():
             old.close()
         _restored.clear()
-        completion = None if completer is None else RemoteCompletion(completer, spec)
+        completion = None if completer is None else RemoteCompletion(completer)
         jobs = _restored[key] = SourceJobs(spec, prepared, completion)
         jobs.node = _node()
     if report_setup:
@@ -137,7 +137,7 @@ class RemoteCompletion(Completion):
     """A job task's completion backend: the whole control video goes to one of the actors
     (picked by the episode's seed), the completed frames come back."""
 
-    def __init__(self, actors: list, spec: SourceSpec) -> None:
+    def __init__(self, actors: list) -> None:
         import ray
 
         self.actors = actors
