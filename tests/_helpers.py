@@ -63,23 +63,66 @@ def data_hashes(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
 
 
-def kill_once_staged_then_resume(args: list[str], out) -> None:
+def kill_once_staged_then_resume(args: list[str], out, merging: bool = False) -> None:
     """Start the augment command line ``args`` (writing the run ``out``) in a new process group,
-    SIGKILL the group once an episode is staged, check nothing was merged, and run it again to
-    the end."""
+    SIGKILL the group once an episode is staged (``merging``: once the dataset's merge has
+    begun), check no dataset was left, and run it again to the end."""
     import os
     import signal
     import subprocess
     import time
+    from pathlib import Path
 
     from r2rdreamer.augment.rundir import RunDir
 
+    out = Path(out)
+
+    def moment() -> bool:
+        return any(out.glob(".dataset.partial-*")) if merging else bool(RunDir(out, {}).staged_ids())
+
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 300
-    while not RunDir(out, {}).staged_ids() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
+    while not moment() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
     assert not (out / "dataset").exists()
     assert subprocess.run(args, capture_output=True).returncode == 0
+    assert not [p.name for p in out.glob(".*")], "a killed run's temporary files outlived the re-run"
+
+
+def fingerprint(*roots) -> dict[str, str]:
+    """SHA-256 of every file under ``roots`` (``dir`` for folders, ``absent`` for a missing root)."""
+    import hashlib
+    from pathlib import Path
+
+    out = {}
+    for root in map(Path, roots):
+        if not root.exists():
+            out[str(root)] = "absent"
+        elif root.is_file():
+            out[str(root)] = hashlib.sha256(root.read_bytes()).hexdigest()
+        else:
+            for p in sorted(root.rglob("*")):
+                out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
+    return out
+
+
+def refused(capfd, says: str, *argv, watch=()) -> str:
+    """Run the command line ``argv`` in-process: it must exit 2 with one line on stderr that
+    contains ``says``, print no traceback, and leave every file under ``watch`` as it was.
+    Returns the line."""
+    from r2rdreamer.cli import main
+
+    before = fingerprint(*watch)
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as done:  # argparse's own refusals
+        rc = done.code
+    _, err = capfd.readouterr()
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert rc == 2 and len(lines) == 1 and "Traceback" not in err, (rc, err)
+    assert says in lines[0], lines[0]
+    assert fingerprint(*watch) == before, "a refused command changed the files"
+    return lines[0]

@@ -4,7 +4,6 @@ pointed at exactly as they were (a fingerprint of every file before and after)."
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import subprocess
@@ -13,32 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from r2rdreamer.cli import main
-
-
-def fingerprint(*roots: Path) -> dict[str, str]:
-    out = {}
-    for root in roots:
-        if not root.exists():
-            out[str(root)] = "absent"
-            continue
-        for p in sorted(root.rglob("*")):
-            out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
-    return out
-
-
-def refused(capfd, says: str, *argv, watch: tuple[Path, ...] = ()) -> str:
-    before = fingerprint(*watch)
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as done:  # argparse's own refusals
-        rc = done.code
-    _, err = capfd.readouterr()
-    lines = [x for x in err.splitlines() if x.strip()]
-    assert rc == 2 and len(lines) == 1 and "Traceback" not in err, err
-    assert says in lines[0], lines[0]
-    assert fingerprint(*watch) == before
-    return lines[0]
+from _helpers import refused
 
 
 def test_an_out_inside_the_source_is_refused(source, capfd):
@@ -103,3 +77,43 @@ def test_library_warnings_stay_off_stderr_unless_asked_for(tmp_path):
 def test_a_count_that_is_not_a_count_is_refused(source, tmp_path, capfd, value, says):
     refused(capfd, says, "augment", source, "--out", tmp_path / "x", "--num", value, "--quiet",
             watch=(source, tmp_path))
+
+
+def _augment_args(source, out, num: int) -> list[str]:
+    exe = Path(sys.executable).with_name("r2rdreamer")
+    return [str(exe), "augment", str(source), "--out", str(out), "--num", str(num), "--seed", "3", "--quiet"]
+
+
+def test_a_full_disk_mid_run_keeps_nothing_half_written_and_a_rerun_finishes(source, tmp_path):
+    """The run's files may not grow past 1 MB (a file-size limit on the child process, the way a
+    full disk fails a write): it stops with one line and exit 2, leaves no dataset, and the same
+    command without the limit then writes exactly the requested episodes."""
+    import resource
+    import signal
+
+    from r2rdreamer.io import open_dataset
+
+    def limited():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
+
+    out = tmp_path / "run"
+    full = subprocess.run(_augment_args(source, out, 2), capture_output=True, text=True, preexec_fn=limited)
+    lines = [x for x in full.stderr.splitlines() if x.strip()]
+    assert full.returncode == 2 and len(lines) == 1 and "the disk is full" in lines[0], full.stderr[-2000:]
+    assert (out / ".staging" / "run.json").is_file(), "the limit struck before the run began"
+    assert not (out / "dataset").exists()
+    again = subprocess.run(_augment_args(source, out, 2), capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert len(open_dataset(out / "dataset")) == 2
+    assert not [p.name for p in out.glob(".*")]
+
+
+def test_a_run_killed_in_its_merge_leaves_no_dataset_and_a_rerun_finishes(source, tmp_path):
+    from r2rdreamer.io import open_dataset
+
+    from _helpers import kill_once_staged_then_resume
+
+    out = tmp_path / "run"
+    kill_once_staged_then_resume(_augment_args(source, out, 3), out, merging=True)
+    assert len(open_dataset(out / "dataset")) == 3
