@@ -1,6 +1,7 @@
 """The paper's Table 1 protocol in the simulator: does 1 source demo + R2RDreamer beat 1 demo?
 
-For each task, Diffusion Policy (`--preset`, `cpu` by default) is trained and evaluated
+For each task, Diffusion Policy (the `--variant`'s setting, `long64` by default: the one that
+passed L1 on pot_food, 64x64 images, 10000 steps, EMA, cosine LR, DDPM 100) is trained and evaluated
 closed-loop on the task's 32 held-out configurations (outside every object's source region)
 for these cells:
 
@@ -27,7 +28,7 @@ a cell with a summary is skipped, and the table and plots are rebuilt from the s
 Datasets and checkpoints stay under `--out`.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
-        [--num 200] [--steps 3000] [--min-epochs 5] [--size 96x96] [--seed 0] [--trials 32]
+        [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
         [--policy-config P.yaml] [--preset cpu]
         [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
 """
@@ -172,6 +173,27 @@ def frames_of(dataset: Path) -> int:
     return sum(reader.episode(i).num_frames for i in range(len(reader)))
 
 
+def apply_variant(args) -> None:
+    """Fill ``--size``, ``--steps`` and ``--policy-config`` from ``--variant`` where not given: the
+    variant's settings (all but size and steps) go to ``OUT/policy_<variant>.yaml``."""
+    import yaml
+
+    from policy_presets import VARIANTS
+
+    if args.variant not in VARIANTS:
+        raise SystemExit(f"unknown variant {args.variant!r} ({', '.join(VARIANTS)})")
+    settings = dict(VARIANTS[args.variant])
+    size, steps = settings.pop("size", "96x96"), settings.pop("steps", 3000)
+    args.size = args.size or size
+    args.steps = args.steps or steps
+    if args.policy_config is None:
+        args.policy_config = args.out / f"policy_{args.variant}.yaml"
+        args.policy_config.parent.mkdir(parents=True, exist_ok=True)
+        args.policy_config.write_text(yaml.safe_dump(settings))
+    if args.preset is None:
+        args.preset = settings.get("preset")
+
+
 def run_cell(task: str, cell: str, root: Path, args):
     from r2rdreamer.policy.cells import CellSummary
 
@@ -287,19 +309,23 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--cells", default="1,1+aug,5,15,30")
     ap.add_argument("--num", type=int, default=200, help="augmented demos in the 1+aug cells")
-    ap.add_argument("--steps", type=int, default=3000, help="fewest training steps of a cell")
+    ap.add_argument("--steps", type=int, default=None, help="fewest training steps of a cell (default: the --variant's)")
     ap.add_argument("--min-epochs", type=float, default=5.0, help="fewest epochs of a cell's dataset")
     ap.add_argument("--batch", type=int, default=8, help="the preset's batch (for the epoch count)")
     ap.add_argument("--preset", default=None, help="the policy preset (default: the --policy-config's, else cpu)")
     ap.add_argument("--policy-config", type=Path, default=None,
                     help="a PolicyTrainConfig YAML for every cell (EMA, LR schedule, overrides); steps and seed "
                          "come from the protocol")
-    ap.add_argument("--size", default="96x96")
+    ap.add_argument("--size", default=None, help="the demos' image size (default: the --variant's)")
+    ap.add_argument("--variant", default="long64",
+                    help="the policy setting (a policy_presets.py variant; long64 passed L1 on pot_food): its "
+                         "image size, steps, EMA, LR schedule and overrides; --policy-config replaces it")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
     ap.add_argument("--wan-checkpoint", type=Path, default=None, help="the learned completion for 1+aug-wan")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
     args = ap.parse_args()
+    apply_variant(args)
     tasks, wanted = args.tasks.split(","), args.cells.split(",")
     for c in wanted:
         if c not in CELLS:
