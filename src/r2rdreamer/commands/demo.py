@@ -63,7 +63,8 @@ def run_demo(args: argparse.Namespace) -> int:
     size = parse_size(args.size)
     out: Path = args.out
     check_size(size, "--size")
-    check_disk(out, 1, size, args.num * args.episodes, 1, RunConfig().output.save_control, "--num / --size")  # a bound: >= 1 frame
+    # a lower bound (one frame a demo): a count no disk could hold is refused before recording
+    check_disk(out, 1, size, args.num * args.episodes, 1, RunConfig().output.save_control)
     existed = out.is_dir()
     prepare_out(out)
     try:
