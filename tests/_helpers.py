@@ -63,10 +63,11 @@ def data_hashes(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
 
 
-def kill_once_staged_then_resume(args: list[str], out, merging: bool = False) -> None:
-    """Start the augment command line ``args`` (writing the run ``out``) in a new process group,
-    SIGKILL the group once an episode is staged (``merging``: once the dataset's merge has
-    begun), check no dataset was left, and run it again to the end."""
+def kill_then_resume(args: list[str], out, moments: tuple[str, ...] = ("staged",)) -> None:
+    """For each of ``moments`` in turn, start the augment command line ``args`` (writing the run
+    ``out``) in a new process group and SIGKILL the group at that moment: ``staged`` once an
+    episode is staged, ``merging`` once the final merge has begun. After each kill no dataset
+    may exist; then run it again to the end, which must leave no temporary file."""
     import os
     import signal
     import subprocess
@@ -76,18 +77,17 @@ def kill_once_staged_then_resume(args: list[str], out, merging: bool = False) ->
     from r2rdreamer.augment.rundir import RunDir
 
     out = Path(out)
-
-    def moment() -> bool:
-        return any(out.glob(".dataset.partial-*")) if merging else bool(RunDir(out, {}).staged_ids())
-
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 300
-    while not moment() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-    assert not (out / "dataset").exists()
+    reached = {"staged": lambda: bool(RunDir(out, {}).staged_ids()),
+               "merging": lambda: any(out.glob(".dataset.partial-*"))}
+    for moment in moments:
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        deadline = time.monotonic() + 300
+        while not reached[moment]() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert proc.returncode == -signal.SIGKILL, f"the run finished before it could be killed ({moment})"
+        assert not (out / "dataset").exists()
     assert subprocess.run(args, capture_output=True).returncode == 0
     assert not [p.name for p in out.glob(".*")], "a killed run's temporary files outlived the re-run"
 

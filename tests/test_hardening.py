@@ -107,13 +107,3 @@ def test_a_full_disk_mid_run_keeps_nothing_half_written_and_a_rerun_finishes(sou
     assert again.returncode == 0, again.stderr[-2000:]
     assert len(open_dataset(out / "dataset")) == 2
     assert not [p.name for p in out.glob(".*")]
-
-
-def test_a_run_killed_in_its_merge_leaves_no_dataset_and_a_rerun_finishes(source, tmp_path):
-    from r2rdreamer.io import open_dataset
-
-    from _helpers import kill_once_staged_then_resume
-
-    out = tmp_path / "run"
-    kill_once_staged_then_resume(_augment_args(source, out, 3), out, merging=True)
-    assert len(open_dataset(out / "dataset")) == 3

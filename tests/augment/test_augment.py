@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from _helpers import data_hashes, kill_once_staged_then_resume
+from _helpers import data_hashes, kill_then_resume
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from r2rdreamer.cli import main
@@ -109,11 +109,12 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
 
 
 def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
-    """SIGKILL the whole process group (main process and workers) once an episode is staged."""
+    """SIGKILL the whole process group (main process and workers) once an episode is staged,
+    then the resumed run inside its final merge: the third run gives the bytes of one whole run."""
     out = tmp_path / "killed"
     args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
             "--seed", "1", "--previews", "1", "--workers", "2", "--quiet"]
-    kill_once_staged_then_resume(args, out)
+    kill_then_resume(args, out, ("staged", "merging"))
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")

@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from _helpers import data_hashes, kill_once_staged_then_resume
+from _helpers import data_hashes, kill_then_resume
 
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
@@ -98,7 +98,7 @@ def test_a_killed_driver_is_resumed_by_the_same_command(source, run, cluster, tm
     out = tmp_path / "driver"
     args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
             "--seed", "1", "--previews", "1", "--quiet", "--ray", cluster.address]
-    kill_once_staged_then_resume(args, out)  # the driver only: the cluster's workers are not in its group
+    kill_then_resume(args, out)  # the driver only: the cluster's workers are not in its group
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
