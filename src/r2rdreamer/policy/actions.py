@@ -81,6 +81,11 @@ class ReencodedDataset:
 
     def __init__(self, base, actions: PolicyActions):
         self.base, self.actions = base, actions
+        # features of shape (1,) read as windows of several frames: key -> (frames, 1); lerobot
+        # drops their last axis, the policy needs it
+        deltas = getattr(base, "delta_timestamps", None) or {}
+        self.scalar_windows = {k: (len(d), 1) for k, d in deltas.items()
+                               if k != "action" and list(base.meta.features.get(k, {}).get("shape", [])) == [1]}
 
     def __len__(self) -> int:
         return len(self.base)
@@ -90,18 +95,10 @@ class ReencodedDataset:
 
         item = self.base[i]
         item["action"] = torch.from_numpy(self.actions.to_policy(item["action"].numpy()))
-        for key, shape in self._scalar_windows.items():  # lerobot drops a 1-wide feature's last axis
+        for key, shape in self.scalar_windows.items():
             if item[key].ndim == 1:
                 item[key] = item[key].reshape(*shape)
         return item
-
-    @property
-    def _scalar_windows(self) -> dict[str, tuple[int, int]]:
-        """Features of shape ``(1,)`` read as windows of several frames: key -> ``(frames, 1)``."""
-        deltas = getattr(self.base, "delta_timestamps", None) or {}
-        features = self.base.meta.features
-        return {k: (len(d), 1) for k, d in deltas.items()
-                if k != "action" and list(features.get(k, {}).get("shape", [])) == [1]}
 
 
 def floor_spread(stats: dict[str, np.ndarray], min_range: float) -> dict[str, np.ndarray]:
