@@ -114,6 +114,26 @@ def test_a_bad_ray_address_exits_2_with_one_line_and_writes_nothing(source, tmp_
         assert not out.exists()
 
 
+def test_plan_on_ray_draws_the_plans_of_a_local_run(source, cluster, tmp_path, capsys, monkeypatch):
+    local, remote = tmp_path / "local.json", tmp_path / "ray.json"
+    assert main(["plan", str(source), "--num", "3", "--seed", "1", "--out", str(local)]) == 0
+
+    def local_planning(*args, **kwargs):
+        raise AssertionError("plan --ray drew its plans in this process")
+
+    monkeypatch.setattr("r2rdreamer.commands.plan.plan_many", local_planning)
+    assert main(["plan", str(source), "--num", "3", "--seed", "1", "--out", str(remote), "--ray", cluster.address]) == 0
+    plans = json.loads(local.read_text())["plans"]
+    assert len(plans) == 3 and not any(p.get("failed") for p in plans)
+    assert remote.read_bytes() == local.read_bytes()
+    capsys.readouterr()
+    bad = tmp_path / "bad.json"
+    assert main(["plan", str(source), "--num", "1", "--out", str(bad), "--ray", "127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "nothing answers at 127.0.0.1:1" in err and len(err.splitlines()) == 1, err
+    assert not bad.exists()
+
+
 def test_the_learned_backend_runs_in_an_actor_loaded_once_with_the_bytes_of_a_local_run(source, cluster, tmp_path):
     from r2rdreamer.completion.wan.checkpoint import build, save
 

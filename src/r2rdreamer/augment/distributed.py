@@ -9,6 +9,8 @@ restored for the next job of the same source. A task whose worker or node dies i
 (``RETRIES``); a job that raises is not. With ``--completion wan`` the model is loaded once per
 ``CompletionActor`` (one GPU each by default) and the job tasks send it their control videos.
 
+``plan --ray`` draws one source's plans the same way, one task per plan (``plan_many_ray``).
+
 The run directory must be on storage that every node reaches at the same path (the job tasks
 write their episodes and records there; the driver merges). Ray itself is an optional extra:
 ``pip install -e '.[ray]'``.
@@ -149,6 +151,44 @@ class RemoteCompletion(Completion):
         frames = list(frames)  # one episode's control frames at the output size
         actor = self.actors[context.seed % len(self.actors)]
         yield from ray.get(actor.complete.remote(frames, context))
+
+
+_planners: dict[str, object] = {}  # in a worker process: the planner of the last plan run's source
+
+
+def _plan(key: str, init: tuple, job: tuple[int, int, int]):
+    from r2rdreamer.editing.sampling import Planner
+    from r2rdreamer.utils.parallel import single_threaded
+
+    planner = _planners.get(key)
+    if planner is None:
+        single_threaded()
+        _planners.clear()
+        planner = _planners[key] = Planner(*init)
+    return planner.plan(*job)
+
+
+def plan_many_ray(source, robot, config, seed: int, source_index: int, num: int) -> list:
+    """``editing.session.plan_many`` as Ray tasks (``connect`` first): plans
+    ``augment_index = 0..num-1`` of one source, in order, with the same values as a local run
+    (each plan is a function of its indices). The ``EditSource`` goes to the object store once;
+    a worker process builds its ``Planner`` once per call."""
+    import uuid
+
+    import ray
+
+    init = ray.put((source, robot, config))
+    key = uuid.uuid4().hex  # names this call's planner in the workers; no effect on the plans
+    remote_plan = ray.remote(num_cpus=1, max_retries=RETRIES)(_plan)
+    refs = [remote_plan.remote(key, init, (seed, source_index, i)) for i in range(num)]
+    try:
+        return ray.get(refs)
+    except BaseException as err:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        if isinstance(err, ray.exceptions.RayTaskError):
+            raise _unwrap(err) from None
+        raise
 
 
 def _unwrap(err: BaseException) -> BaseException:

@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 from collections import Counter
+from contextlib import ExitStack
 from pathlib import Path
 
 from r2rdreamer.augment.limits import check_out_path
@@ -20,7 +21,8 @@ from r2rdreamer.augment.config import load_run_config
 from r2rdreamer.editing.diagnose import REASONS, advice
 from r2rdreamer.editing.sampling import PlanFailure
 from r2rdreamer.editing.segments import format_table
-from r2rdreamer.editing.session import plan_source
+from r2rdreamer.editing.session import plan_many
+from r2rdreamer.editing.source import EditSource
 from r2rdreamer.core.errors import InputError, input_context
 from r2rdreamer.io.base import atomic_output
 from r2rdreamer.robot.model import robot_model
@@ -37,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--camera", default=None, help="camera to lift (default: the first)")
     p.add_argument("--urdf", type=Path, default=None, help="the arm's URDF, if the dataset's path is not valid here")
     p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--ray", nargs="?", const="auto", default=None, metavar="ADDRESS",
+                   help="draw the plans as tasks on a Ray cluster (default address auto: a running one, else a "
+                        "local one; see docs/scale.md); the plans are the same as a local run's")
     p.add_argument("--out", type=Path, default=None, help="write the plans as JSON")
     p.add_argument("--overwrite", action="store_true")
     p.set_defaults(handler=run_plan)
@@ -51,13 +56,32 @@ def run_plan(args: argparse.Namespace) -> int:
         check_out_path(args.out, args.src)
     if args.out is not None and args.out.exists() and not args.overwrite:
         raise InputError("output already exists (pass --overwrite to replace it)", str(args.out))
+    with ExitStack() as stack:
+        draw = _planner(args, config, stack)
+        return _plan_all(args, config, reader, draw)
+
+
+def _planner(args: argparse.Namespace, config, stack: ExitStack):
+    """How one source's plans are drawn: local processes (``--workers``), or Ray tasks
+    (``--ray``; connected here, disconnected when ``stack`` closes)."""
+    if args.ray is None:
+        return lambda source, robot, index: plan_many(source, robot, config, args.seed, index, args.num, args.workers)
+    from r2rdreamer.augment.distributed import connect, plan_many_ray, shutdown
+
+    if connect(args.ray):
+        stack.callback(shutdown)
+    return lambda source, robot, index: plan_many_ray(source, robot, config, args.seed, index, args.num)
+
+
+def _plan_all(args: argparse.Namespace, config, reader, draw) -> int:
     rows, rejections, failed = [], Counter(), 0
     for index in parse_episodes(args.episodes, len(reader)):
         details: Counter[str] = Counter()
         ep = reader.episode(index)
         with input_context(f"{args.src}: episode {ep.episode_id}"):
             scene = SourceScene(ep, robot_model(ep.robot.description, args.urdf), args.camera)
-            plans, source = plan_source(scene, config, args.seed, index, args.num, args.workers)
+            source = EditSource.from_scene(scene, config)
+            plans = draw(source, scene.robot, index)
         print(f"episode {ep.episode_id} ({ep.num_frames} frames)\n{format_table(list(source.segments), ep.object_names)}")
         for p in plans:
             rejections.update(p.rejections)
