@@ -10,17 +10,20 @@ for each N, timing it and reading its peak RSS.
 With ``--ray``, each N also runs as ``augment --ray ADDRESS`` on a local Ray cluster of
 ``--workers`` nodes with one CPU each (Ray's ``cluster_utils.Cluster``, started here and ready
 before the clock starts), right after the local run, and prints Ray's wall time over the
-local one (the overhead; the target is within 1.15 at 48 demos). The peak RSS printed for a
-Ray run is the driver's alone.
+local one (the overhead; the target is within 1.15 at 48 demos). ``--repeats R`` runs each
+pair R times, alternating, and prints the median ratio with its range. The peak RSS printed
+for a Ray run is the driver's alone.
 
     .venv/bin/python benchmarks/augment_rate.py [--nums 4,48] [--size 640x480] [--out-size 256x256] [--workers 2]
-        [--ray]
+        [--ray] [--repeats 1]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -41,6 +44,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--task", default="pot_food")
     ap.add_argument("--ray", action="store_true", help="also on a local Ray cluster of --workers one-CPU nodes")
+    ap.add_argument("--repeats", type=int, default=1, help="runs of each (local, Ray) pair, alternating")
     args = ap.parse_args()
     cluster = start_cluster(args.workers) if args.ray else None
     try:
@@ -49,10 +53,18 @@ def main() -> None:
             subprocess.run([EXE, "sim", "record", "--task", args.task, "--episodes", "1", "--out", str(src), "--size",
                             args.size, "--cameras", "front", "--quiet"], check=True, capture_output=True)
             for n in (int(v) for v in args.nums.split(",")):
-                local = measure(src, Path(tmp) / f"aug{n}", n, args, ["--workers", str(args.workers)])
-                if cluster is not None:
-                    on_ray = measure(src, Path(tmp) / f"ray{n}", n, args, ["--ray", cluster.address])
-                    print(f"N={n}: Ray / local wall time {on_ray / local:.3f} (target <= 1.15 at 48)", flush=True)
+                ratios = []
+                for r in range(args.repeats):
+                    local = measure(src, Path(tmp) / f"aug{n}_{r}", n, args, ["--workers", str(args.workers)])
+                    if cluster is not None:
+                        on_ray = measure(src, Path(tmp) / f"ray{n}_{r}", n, args, ["--ray", cluster.address])
+                        ratios.append(on_ray / local)
+                        print(f"N={n}: Ray / local wall time {on_ray / local:.3f} (target <= 1.15 at 48)", flush=True)
+                    shutil.rmtree(Path(tmp) / f"aug{n}_{r}")
+                    shutil.rmtree(Path(tmp) / f"ray{n}_{r}", ignore_errors=True)
+                if len(ratios) > 1:
+                    print(f"N={n}: Ray / local median {statistics.median(ratios):.3f} over {len(ratios)} pairs "
+                          f"(range {min(ratios):.3f}-{max(ratios):.3f})", flush=True)
     finally:
         if cluster is not None:
             cluster.shutdown()
