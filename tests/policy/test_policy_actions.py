@@ -69,3 +69,28 @@ def test_a_dimension_that_barely_moves_is_not_stretched_to_the_whole_range():
     assert np.abs(scaled).max() < 0.1
     assert floor_spread(stats, 0.0)["min"] is stats["min"] or np.array_equal(floor_spread(stats, 0.0)["min"],
                                                                              stats["min"])
+
+
+def test_a_one_wide_feature_read_as_a_window_keeps_its_axis():
+    """lerobot returns a (1,)-shaped feature read at two timestamps as (2,); the policy needs
+    (2, 1), as for any other width. Wider features and the action pass through as read."""
+    import torch
+
+    from r2rdreamer.policy.actions import ReencodedDataset
+
+    class Base:  # the part of LeRobotDataset that ReencodedDataset reads
+        delta_timestamps = {"observation.state": [-0.1, 0.0], "observation.wide": [-0.1, 0.0],
+                            "action": [0.0, 0.1, 0.2]}
+        meta = type("Meta", (), {"features": {"observation.state": {"shape": [1]}, "observation.wide": {"shape": [3]},
+                                              "action": {"shape": [7]}}})()
+
+        def __len__(self):
+            return 1
+
+        def __getitem__(self, i):
+            return {"observation.state": torch.tensor([0.25, 0.5]), "observation.wide": torch.zeros(2, 3),
+                    "action": torch.from_numpy(_actions(np.zeros((3, 3))))}
+
+    item = ReencodedDataset(Base(), PolicyActions.make(ActionSpec(), "rot6d"))[0]
+    assert item["observation.state"].shape == (2, 1) and item["observation.state"][:, 0].tolist() == [0.25, 0.5]
+    assert item["observation.wide"].shape == (2, 3) and item["action"].shape == (3, 10)
