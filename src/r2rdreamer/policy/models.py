@@ -54,8 +54,18 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
     cfg = diffusion_config(inputs, outputs, image_hw, config, device)
     policy = _load(DiffusionPolicy, cfg, config.pretrained).to(device).train()
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
-    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
+    opt = adamw(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
     return BuiltPolicy(policy, pre, post, opt, 10.0)
+
+
+def adamw(params, **settings) -> torch.optim.AdamW:
+    """AdamW with PyTorch's fused kernel, which also runs on CPU: for Diffusion Policy's ResNet-18
+    it makes the optimiser step about 7 times faster on one CPU thread than the per-tensor loop
+    PyTorch picks for CPU parameters (``benchmarks/adamw_step.py``). The same update, up to
+    floating-point rounding."""
+    params = list(params)
+    fused = all(p.is_floating_point() for p in params)  # the kernel's dtypes; CPU, CUDA and MPS all take it
+    return torch.optim.AdamW(params, fused=fused or None, **settings)
 
 
 def _build_pi0(config: PolicyTrainConfig, inputs, outputs, stats: dict, device: str) -> BuiltPolicy:
