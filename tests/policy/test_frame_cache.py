@@ -1,5 +1,6 @@
-"""Training reads lerobot's own items; the frame cache only decodes each episode's video once:
-the items it serves are the same as lerobot's, bytes and all."""
+"""Training reads lerobot's own items; the frame cache only decodes each episode's video once
+and reads each windowed column once: the items it serves are the same as lerobot's, bytes and
+all."""
 
 import os
 
@@ -36,3 +37,5 @@ def test_cached_items_equal_lerobots_own(dataset, tmp_path):
                     assert v == b[k], k
         assert list((tmp_path / name).glob("*.npy"))  # decoded once, on disk
         assert len(cache._maps) == 1
+        windowed = {k for k in window if k != camera}  # served from columns read once
+        assert {k for k, col in cache._columns.items() if col is not None} == windowed

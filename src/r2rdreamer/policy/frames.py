@@ -5,8 +5,11 @@ seek (measured here: 46 ms a sample for two 64x64 frames of an AV1 video, with a
 the cores: about 0.37 s of a batch of 8, half a CPU training step). ``FrameCache`` decodes
 each camera's video of an episode once, in order and in chunks, with lerobot's own
 ``decode_video_frames``, into a ``uint8`` memory map on disk (memory does not grow with the
-dataset), and serves lerobot's reader from it. Everything else about an item (indices,
-padding, timestamps, state, actions, task) is still lerobot's; the frames are the same bytes.
+dataset), and serves lerobot's reader from it. The windows of numeric columns (the action
+chunk, the observed states) come from each column read once into one tensor instead of an
+Arrow query per sample (about 7% of a CPU training step at 64x64, in a profile of ``long64``);
+at 4 bytes a value that stays small beside the frames. Everything else about an item
+(indices, padding, timestamps, task) is still lerobot's; frames and values are the same bytes.
 """
 
 from __future__ import annotations
@@ -33,13 +36,40 @@ class FrameCache:
         self.meta = self.reader._meta
         self.keys = set(self.meta.video_keys) if keys is None else set(keys)
         self._decode = self.reader._query_videos
+        self._query_column = self.reader._query_hf_dataset
         self._maps: dict[tuple[str, int], np.ndarray] = {}
         self._timestamps: dict[int, np.ndarray] = {}
+        self._columns: dict[str, torch.Tensor | None] = {}
 
     def install(self) -> "FrameCache":
-        """Route the reader's video queries through the cache; returns self."""
+        """Route the reader's video and column-window queries through the cache; returns self."""
         self.reader._query_videos = self.query
+        self.reader._query_hf_dataset = self.query_rows
         return self
+
+    def query_rows(self, query_indices: dict[str, list[int]]) -> dict[str, torch.Tensor]:
+        """Rows ``(T, *shape)`` per non-video key at absolute dataset indices, as lerobot's
+        ``_query_hf_dataset`` returns them."""
+        out = {}
+        relative = self.reader._absolute_to_relative_idx
+        for key, rows in query_indices.items():
+            if key in self.meta.video_keys:
+                continue
+            column = self._column(key)
+            if column is None:
+                out.update(self._query_column({key: rows}))
+                continue
+            out[key] = column[rows if relative is None else [relative[i] for i in rows]]
+        return out
+
+    def _column(self, key: str) -> torch.Tensor | None:
+        """The whole numeric column ``key`` as one tensor, read once; None for other features
+        (images stored in the table, strings), which lerobot keeps serving."""
+        if key not in self._columns:
+            dtype = self.meta.features.get(key, {}).get("dtype")
+            numeric = dtype not in (None, "image", "video", "string")
+            self._columns[key] = torch.stack(list(self.reader.hf_dataset[key])) if numeric else None
+        return self._columns[key]
 
     def query(self, query_timestamps: dict[str, list[float]], ep_idx: int) -> dict[str, torch.Tensor]:
         """Frames ``(T, C, H, W)`` per video key at episode-relative timestamps (``(C, H, W)``
