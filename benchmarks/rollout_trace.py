@@ -1,0 +1,67 @@
+"""What a policy does, step by step, in one at-source rollout: to see where an L1 failure starts.
+
+Rolls a `policy train` run out once from its first training episode's configuration, as
+``policy eval --at-source`` does (the policy's noise seeded by ``--seed``), and prints every
+``--every`` control steps: the commanded and measured end-effector positions (world, m), the
+gripper command, every object's position and the task's stages and success reason. The
+trace follows ``policy eval``'s loop but is not its trial ``i`` (that one is seeded ``seed + i``
+after ``i`` earlier rollouts): a failure seen here shows a kind of failure, not a figure.
+
+    .venv/bin/python benchmarks/rollout_trace.py RUN [--seed 1] [--every 6] [--steps N]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--every", type=int, default=6)
+    ap.add_argument("--steps", type=int, default=None, help="default: 1.5 x the training episode")
+    args = ap.parse_args()
+    import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
+    from r2rdreamer.core.actions import ActionSpec
+    from r2rdreamer.policy.rollout import load_run
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import CAMERAS
+
+    policy, pre, post, meta = load_run(args.run)
+    camera = meta["camera_key"].removeprefix("observation.images.")
+    h, w = meta["image_hw"]
+    env = TabletopEnv(make_task(meta["task"]), tuple(c for c in CAMERAS if c.name == camera), (w, h))
+    spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
+    poses = {k: np.asarray(v, dtype=np.float64) for k, v in meta["source_configuration"].items()}
+    torch.manual_seed(args.seed)
+    env.reset(poses)
+    policy.reset()
+    gripper = 0.0
+    try:
+        for step in range(args.steps or int(1.5 * meta["max_episode_frames"])):
+            rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
+            state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
+            obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
+                   "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
+            with torch.inference_mode():
+                action = post(policy.select_action(pre(obs)))
+            T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
+            gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
+            env.step(T[0], gripper)
+            if step % args.every == args.every - 1:
+                objects = " ".join(f"{k} {np.round(v[:3, 3], 3)}" for k, v in env.object_poses().items())
+                held = [s for s, ok in env.stages().items() if ok]
+                print(f"{step + 1:4d} cmd {np.round(T[0][:3, 3], 3)} ee {np.round(env.T_world_ee()[:3, 3], 3)} "
+                      f"grip {gripper:.2f} | {objects} | stages {held} | {env.success()[1]}", flush=True)
+    finally:
+        env.close()
+
+
+if __name__ == "__main__":
+    main()
