@@ -28,7 +28,7 @@ def main() -> None:
     args = ap.parse_args()
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
-    from r2rdreamer.policy.rollout import load_run
+    from r2rdreamer.policy.rollout import control_step, load_run
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import make_task
     from r2rdreamer.sim.world import CAMERAS
@@ -45,19 +45,11 @@ def main() -> None:
     gripper = 0.0
     try:
         for step in range(args.steps or int(1.5 * meta["max_episode_frames"])):
-            rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
-            state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
-            obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
-                   "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
-            with torch.inference_mode():
-                action = post(policy.select_action(pre(obs)))
-            T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
-            gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
-            env.step(T[0], gripper)
+            T, gripper = control_step(env, policy, pre, post, spec, meta, camera, gripper)
             if step % args.every == args.every - 1:
                 objects = " ".join(f"{k} {np.round(v[:3, 3], 3)}" for k, v in env.object_poses().items())
                 held = [s for s, ok in env.stages().items() if ok]
-                print(f"{step + 1:4d} cmd {np.round(T[0][:3, 3], 3)} ee {np.round(env.T_world_ee()[:3, 3], 3)} "
+                print(f"{step + 1:4d} cmd {np.round(T[:3, 3], 3)} ee {np.round(env.T_world_ee()[:3, 3], 3)} "
                       f"grip {gripper:.2f} | {objects} | stages {held} | {env.success()[1]}", flush=True)
     finally:
         env.close()

@@ -137,6 +137,25 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     return report
 
 
+def control_step(env, policy, pre, post, spec, meta, camera: str, gripper: float,
+                 frames: list | None = None) -> tuple[np.ndarray, float]:
+    """One step of the closed loop: observe ``camera`` and the joints (with the last gripper
+    command), ask the policy, decode and execute its action. Returns the commanded
+    ``T_world_ee (4, 4)`` and gripper command (0..1); appends the observed frame to ``frames``."""
+    rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
+    if frames is not None:
+        frames.append(rgb)
+    state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
+    obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
+           "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
+    with torch.inference_mode():
+        action = post(policy.select_action(pre(obs)))
+    T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
+    gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
+    env.step(T[0], gripper)
+    return T[0], gripper
+
+
 def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, frames) -> Trial:
     env.reset(poses)
     policy.reset()
@@ -158,17 +177,7 @@ def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, fram
                      tuple(round(float(v), 5) for v in env.T_world_ee()[:3, 3]))
 
     for step in range(limit):
-        rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
-        if frames is not None:
-            frames.append(rgb)
-        state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
-        obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
-               "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
-        with torch.inference_mode():
-            action = post(policy.select_action(pre(obs)))
-        T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
-        gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
-        env.step(T[0], gripper)
+        gripper = control_step(env, policy, pre, post, spec, meta, camera, gripper, frames)[1]
         for k, T_obj in env.object_poses().items():
             rise[k] = max(rise[k], float(T_obj[2, 3] - start[k][2]))
         if step % STAGE_EVERY == STAGE_EVERY - 1:
