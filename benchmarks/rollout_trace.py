@@ -3,9 +3,10 @@
 Rolls a `policy train` run out once from its first training episode's configuration, as
 ``policy eval --at-source`` does (the policy's noise seeded by ``--seed``), and prints every
 ``--every`` control steps: the commanded and measured end-effector positions (world, m), the
-gripper command, every object's position and the task's stages and success reason. The
-trace follows ``policy eval``'s loop but is not its trial ``i`` (that one is seeded ``seed + i``
-after ``i`` earlier rollouts): a failure seen here shows a kind of failure, not a figure.
+gripper command, every object's position and the task's stages and success reason. It runs
+``policy eval``'s own control step, and each eval trial resets the simulator and seeds the
+noise with ``seed + i``, so ``--seed i`` retraces trial ``i`` of ``policy eval --at-source``
+(seed 0): on the hang_cup ``long64`` run, ``--seed 1`` ends where that eval's trial 1 ends.
 
     .venv/bin/python benchmarks/rollout_trace.py RUN [--seed 1] [--every 6] [--steps N]
 """
