@@ -7,10 +7,11 @@ from r2rdreamer.policy.models import adamw
 
 
 def test_fused_adamw_makes_the_update_of_the_plain_loop():
+    def model() -> torch.nn.Module:
+        return torch.nn.Sequential(torch.nn.Conv2d(3, 8, 3), torch.nn.Flatten(), torch.nn.Linear(288, 4))
+
     torch.manual_seed(0)
-    a = torch.nn.Sequential(torch.nn.Conv2d(3, 8, 3), torch.nn.Flatten(), torch.nn.LazyLinear(4))
-    a(torch.zeros(1, 3, 8, 8))
-    b = torch.nn.Sequential(torch.nn.Conv2d(3, 8, 3), torch.nn.Flatten(), torch.nn.Linear(288, 4))
+    a, b = model(), model()
     b.load_state_dict(a.state_dict())
     start = [p.detach().clone() for p in a.parameters()]
     settings = dict(lr=1e-3, betas=(0.95, 0.999), weight_decay=1e-6)
