@@ -124,3 +124,23 @@ def test_a_box_prompt_with_depth_keeps_what_stands_above_the_table(sim_demo):
         gains.append(ious[0] - ious[1])
     assert max(gains) > 0.1, gains  # what depth fixes: a box whose shaded side GrabCut dropped
     assert support_height(np.zeros_like(depth), cam.K, box) is None  # no depth around: colour alone
+
+
+def test_a_held_object_is_not_taken_for_the_closed_fingers(sim_demo):
+    """A closed gripper command closes the model's fingers fully, over the held box (the real
+    fingers stop at its sides): the tracker checks a held object against the arm without its
+    fingers, so the box stays tracked in the gripper (mean IoU 0.46 while held when the fingers'
+    model hid it; 0.75 measured without)."""
+    episode, robot = sim_demo
+    video = VideoInput.from_episode(episode, robot=robot)
+    held = np.asarray(episode.robot.gripper) >= 0.5
+    t = int(np.nonzero(held)[0][5])
+    m = episode.cameras["front"].mask(t)
+    with_fingers, body = video.robot_pixels(t), video.robot_pixels(t, fingers=False)
+    box = max(episode.object_names, key=lambda i: (with_fingers & (m == i)).sum())  # the one in the gripper
+    assert (with_fingers & (m == box)).sum() > 0.5 * (m == box).sum()  # the case is real at this frame
+    assert (body & (m == box)).sum() < 0.5 * (with_fingers & (m == box)).sum()
+    assert not (body & ~with_fingers).any()
+    m0 = episode.cameras["front"].mask(0)
+    _, report = _track(episode, robot, [ObjectPrompt(i, n, 0, mask=m0 == i) for i, n in episode.object_names.items()])
+    assert np.mean(np.asarray(report.per_frame[box])[held]) >= 0.65, report.lines()

@@ -92,3 +92,10 @@ def test_bad_robot_description_is_a_clear_error(tmp_path):
         RobotModel(panda_urdf(), PANDA_BASE_LINK, PANDA_EE_LINK, ("elbow",), num_samples=10)
     with pytest.raises(InputError, match="no link or frame named 'tool0'"):
         RobotModel(panda_urdf(), PANDA_BASE_LINK, "tool0", PANDA_ARM_JOINTS, num_samples=10)
+
+
+def test_finger_samples_are_the_links_the_gripper_command_moves(panda):
+    fingers = panda.finger_samples
+    moved = {panda.sampled_links[k] for k in np.unique(panda.samples.link[fingers])}
+    assert moved == {"panda_leftfinger", "panda_rightfinger"}
+    assert 0 < fingers.sum() < 0.2 * len(fingers)

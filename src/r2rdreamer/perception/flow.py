@@ -87,10 +87,12 @@ class FlowSegmenter(Segmenter):
             rgb = video.rgb[t]
             depth = video.depth[t] if video.depth is not None else None
             robot = video.robot_pixels(t, depth)
+            body = robot if not _closed(video, t) else video.robot_pixels(t, depth, fingers=False)
             if prev is None:
                 labels, conf = np.zeros(rgb.shape[:2], np.uint16), {}
             else:
-                labels, conf = self._step(video, prev, t, tracks, labels, rgb, depth, robot, background, dis, rng)
+                labels, conf = self._step(video, prev, t, tracks, labels, rgb, depth, (robot, body), background, dis,
+                                          rng)
             for p in session.prompts.get(t, []):  # (re-)anchor the prompted objects here
                 mask = prompt_mask(p, rgb, depth, f"prompt for {p.name!r} on frame {t}", K=video.K, exclude=robot)
                 labels[labels == p.object_id] = 0
@@ -99,7 +101,7 @@ class FlowSegmenter(Segmenter):
                 conf[p.object_id] = 1.0
             if background is None and depth is not None:
                 background = Background.at(depth, rgb, labels > 0, robot)
-            prev = (t, rgb, depth, robot)
+            prev = (t, rgb, depth, (robot, body))
             yield SegmentFrame(t, labels.copy(), conf)
 
     @staticmethod
@@ -111,8 +113,12 @@ class FlowSegmenter(Segmenter):
         colors = rgb[uv[:, 1].astype(int), uv[:, 0].astype(int)].astype(np.float64)
         return _Track(points, colors, colors)
 
-    def _step(self, video, prev, t, tracks, labels, rgb, depth, robot, background, dis, rng):
-        t0, rgb0, depth0, robot0 = prev
+    def _step(self, video, prev, t, tracks, labels, rgb, depth, arm, background, dis, rng):
+        """Frame ``t`` from frame ``prev``'s tracks. ``arm``: the arm's pixels with and without
+        the fingers; a held object is checked against the arm without them (a closed command's
+        model closes the fingers over it)."""
+        t0, rgb0, depth0, (robot0, body0) = prev
+        robot, body = arm
         g0, g1 = cv2.cvtColor(rgb0, cv2.COLOR_RGB2GRAY), cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         back = dis.calc(g1, g0, None)  # t -> t0
         h, w = labels.shape
@@ -123,22 +129,23 @@ class FlowSegmenter(Segmenter):
         forward = dis.calc(g0, g1, None)  # t0 -> t
         K, T_prev, T_now = video.K, video.T_world_cam[t0], video.T_world_cam[t]
         ee0, ee1 = video.T_world_ee(t0), video.T_world_ee(t)
-        frame_prev, frame_now = (depth0, rgb0, robot0), (depth, rgb, robot)
-        cands = {i: self._candidates(tr, K, T_prev, T_now, frame_prev, depth, robot, forward, ee0, ee1, rng)
-                 for i, tr in tracks.items()}
-        closed = video.gripper is not None and float(video.gripper[t]) >= GRIPPER_CLOSED
+        closed = _closed(video, t)
         for tr in tracks.values():
             tr.attached = bool(closed and ee0 is not None and len(tr.points) and np.linalg.norm(
                 transform_points(tr.T_world_obj, tr.points) - ee0[:3, 3], axis=1).min() < ATTACH_M)
-        first = {i: _choose(tr, cands[i], K, T_now, frame_now)[0] for i, tr in tracks.items()}
+        prev_arm = {i: body0 if tr.attached else robot0 for i, tr in tracks.items()}
+        now_arm = {i: body if tr.attached else robot for i, tr in tracks.items()}
+        cands = {i: self._candidates(tr, K, T_prev, T_now, (depth0, rgb0, prev_arm[i]), depth, now_arm[i], forward,
+                                     ee0, ee1, rng) for i, tr in tracks.items()}
+        first = {i: _choose(tr, cands[i], K, T_now, (depth, rgb, now_arm[i]))[0] for i, tr in tracks.items()}
         masks, zbufs = {}, {}
         for i, tr in tracks.items():
             options = dict(cands[i])
             options.update({f"with {j}": cands[j][first[j]] for j in tracks if j != i and first[j] != "static"})
-            name, vis = _choose(tr, options, K, T_now, frame_now)
+            name, vis = _choose(tr, options, K, T_now, (depth, rgb, now_arm[i]))
             tr.T_world_obj = options[name] @ tr.T_world_obj
             tr.last, tr.fit = name.split(" ")[0], vis.fit
-            masks[i], zbufs[i] = _mask(vis, depth, robot)
+            masks[i], zbufs[i] = _mask(vis, depth, now_arm[i])
             if tr.fit < self.deformable_fit:
                 extra = (warped == i) & ~robot & (depth > 0)
                 masks[i] |= extra
@@ -199,6 +206,11 @@ class FlowSegmenter(Segmenter):
         grow(out, {i: tr.palette for i, tr in tracks.items()}, np.zeros(out.shape, np.float32), rgb, ~robot,
              np.ones(out.shape, bool), self.grow_steps)
         return out, conf
+
+
+def _closed(video: VideoInput, t: int) -> bool:
+    """The gripper command at frame ``t`` holds (see ``GRIPPER_CLOSED``)."""
+    return video.gripper is not None and float(video.gripper[t]) >= GRIPPER_CLOSED
 
 
 def _choose(tr: _Track, options: dict[str, np.ndarray], K, T_world_cam, frame) -> tuple[str, Visibility]:

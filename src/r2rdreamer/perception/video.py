@@ -72,13 +72,15 @@ class VideoInput:
         """Depth and calibration are there: objects can be tracked in 3D."""
         return self.depth is not None and self.K is not None and self.T_world_cam is not None
 
-    def robot_pixels(self, t: int, depth: np.ndarray | None = None) -> np.ndarray:
-        """``bool (H, W)``: the arm's pixels at frame ``t`` (all False without its model)."""
+    def robot_pixels(self, t: int, depth: np.ndarray | None = None, fingers: bool = True) -> np.ndarray:
+        """``bool (H, W)``: the arm's pixels at frame ``t`` (all False without its model);
+        ``fingers=False`` leaves out the links the gripper command moves (see
+        ``RobotModel.finger_samples``: what a closed command's model covers may be the held object)."""
         w, h = self.size
         if self.robot is None or self.K is None:
             return np.zeros((h, w), bool)
         depth = self.depth[t] if depth is None and self.depth is not None else depth
-        model = self._robot_splat(t)
+        model = self._robot_splat(t, fingers)
         if depth is None:
             return model.hit
         near = np.abs(depth - model.depth) < ROBOT_DEPTH_TOL_M
@@ -100,13 +102,15 @@ class VideoInput:
         model = self._robot_splat(t)
         return np.where(model.hit, model.depth, 0.0).astype(np.float32)
 
-    def _robot_splat(self, t: int):
+    def _robot_splat(self, t: int, fingers: bool = True):
         from r2rdreamer.geometry.camera import transform_points
         from r2rdreamer.geometry.se3 import invert
         from r2rdreamer.geometry.zbuffer import splat
 
-        surface = self.robot.surface_points(self.joints[t], float(self.gripper[t]))
-        return splat(transform_points(invert(self.T_world_cam[t]), surface.points), self.K, self.size, radius=1)
+        points = self.robot.surface_points(self.joints[t], float(self.gripper[t])).points
+        if not fingers:
+            points = points[~self.robot.finger_samples]
+        return splat(transform_points(invert(self.T_world_cam[t]), points), self.K, self.size, radius=1)
 
     def T_world_ee(self, t: int) -> np.ndarray | None:
         """``(4, 4)`` the end effector at frame ``t`` (world = robot base), or None."""

@@ -195,6 +195,18 @@ class RobotModel:
         return q, pe, re
 
     # ------------------------------------------------------------ appearance
+    @property
+    def finger_samples(self) -> np.ndarray:
+        """``bool (N,)``: the surface samples on links the gripper command moves (the fingers).
+
+        A gripper command is not a finger position: a closed command on a held object leaves
+        the real fingers at the object's width while the model closes them fully, over it."""
+        if not hasattr(self, "_finger_samples"):
+            q = 0.5 * (self.q_low + self.q_high)
+            moved = np.abs(self.link_poses(q, 0.0) - self.link_poses(q, 1.0)).reshape(len(self.link_frames), -1)
+            self._finger_samples = np.isin(self.samples.link, np.nonzero(moved.max(axis=1) > 1e-9)[0])
+        return self._finger_samples
+
     def surface_points(self, q: np.ndarray, gripper: float = 0.0) -> PosedSurface:
         """The surface samples posed for joint positions ``q (J,)`` and gripper command."""
         T = self.link_poses(q, gripper)
