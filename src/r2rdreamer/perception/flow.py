@@ -154,8 +154,12 @@ class FlowSegmenter(Segmenter):
         fg = background.foreground(depth, rgb)
         out[(out > 0) & ~fg] = 0
         before = out.copy()
+        # an object in the gripper grows over known background only: the table it leaves (its
+        # footprint, no known background) touches it at lift-off, and a point taken there would
+        # ride with its template from then on
+        held = frozenset(i for i, tr in tracks.items() if tr.attached)
         grow(out, {i: tr.palette for i, tr in tracks.items()}, depth, rgb, ~robot & (depth > 0) & fg,
-             background.known, self.grow_steps)
+             background.known, self.grow_steps, known_only=held)
         for i, tr in tracks.items():
             self._update_template(tr, i, out, before, depth, rgb, K, T_now)
         return out, {i: round(tr.fit, 4) for i, tr in tracks.items()}

@@ -56,7 +56,8 @@ def _color_distance(pixels: np.ndarray, colors: np.ndarray) -> np.ndarray:
 
 
 def grow(labels: np.ndarray, palettes: dict[int, np.ndarray], depth: np.ndarray, rgb: np.ndarray,
-         free: np.ndarray, known_background: np.ndarray, steps: int = 3) -> np.ndarray:
+         free: np.ndarray, known_background: np.ndarray, steps: int = 3, known_only: frozenset[int] = frozenset()
+         ) -> np.ndarray:
     """Grow every object's region of ``labels`` (``uint16 (H, W)``, changed in place and
     returned) by up to ``steps`` pixel rings into ``free`` pixels.
 
@@ -64,6 +65,8 @@ def grow(labels: np.ndarray, palettes: dict[int, np.ndarray], depth: np.ndarray,
         palettes: object id -> ``(M, 3)`` its colours at the prompt.
         depth: metres; rgb: ``uint8 (H, W, 3)``; free: ``bool`` pixels that may be taken (not
             the arm, valid depth, not background); known_background: where the background is known.
+        known_only: objects that grow only where the background is known (not into the objects'
+            footprints at the anchor frame: a held object must not take the table it left).
     """
     img = rgb.astype(np.float32)
     free = free & (labels == 0)
@@ -75,6 +78,8 @@ def grow(labels: np.ndarray, palettes: dict[int, np.ndarray], depth: np.ndarray,
             continue
         for _ in range(steps):
             ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask & free
+            if i in known_only:
+                ring &= known_background
             if not ring.any():
                 break
             count = cv2.boxFilter(mask.astype(np.float32), -1, (3, 3), normalize=False)
