@@ -40,7 +40,6 @@ import dataclasses
 import json
 import math
 import shlex
-import shutil
 import subprocess
 import sys
 import time
@@ -204,8 +203,7 @@ def run_cell(task: str, cell: str, root: Path, args):
     steps = max(args.steps, math.ceil(args.min_epochs * frames / args.batch))
     print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
     run = root / "runs" / f"{task}_{cell}"
-    if not run.exists():
-        shutil.rmtree(run.with_name(f".{run.name}.partial"), ignore_errors=True)
+    if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
         settings = ["--config", str(args.policy_config)] if args.policy_config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []))

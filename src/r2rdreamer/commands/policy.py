@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     psub = p.add_subparsers(dest="policy_command", required=True, parser_class=type(p))
     t = psub.add_parser("train", help="train lerobot's Diffusion Policy or pi0 on a LeRobot dataset")
     t.add_argument("dataset", type=Path)
-    t.add_argument("--out", type=Path, required=True)
+    t.add_argument("--out", type=Path, required=True, help="the run folder; a killed training resumes from its last "
+                   "checkpoint (every save_every steps) when the same command is run again")
     t.add_argument("--config", type=Path, default=None, help="YAML/JSON PolicyTrainConfig")
     t.add_argument("--preset", default=None, help="cpu (default), standard (Diffusion Policy on a GPU) or pi0")
     t.add_argument("--pretrained", default=None, help="a local lerobot checkpoint folder to start from "

@@ -36,7 +36,8 @@ class PolicyTrainConfig:
         pretrained: a local lerobot checkpoint folder to start from (pi0: e.g. ``lerobot/pi0_base``).
         tokenizer: a local folder with PaliGemma's tokenizer (pi0; default: fetched from the Hub).
         camera: the camera feature to train on (default: the dataset's first camera).
-        device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``; save_every: checkpoint period.
+        device: ``auto`` (CUDA when present), ``cpu`` or ``cuda``; save_every: the period, in steps,
+            of the loss log and of the training state a killed run resumes from.
         rotation: the rotation encoding the policy learns for end-effector actions (``rot6d``,
             continuous; ``axis_angle`` / ``quat_xyzw`` are the alternatives; ``None`` keeps the
             dataset's), see ``r2rdreamer.policy.actions``.

@@ -26,6 +26,7 @@ import torch
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.utils.device import pick_device
 from r2rdreamer.utils.plots import loss_plot
+from r2rdreamer.policy import checkpoint
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, floor_spread, read_actions
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
@@ -71,7 +72,10 @@ def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
 
 
 def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print) -> Path:
-    """Train (``config.steps`` or ``config.minutes``); returns the run folder ``out``."""
+    """Train (``config.steps`` or ``config.minutes``); returns the run folder ``out``.
+
+    The training state is saved every ``config.save_every`` steps in ``.OUT.partial/``; called
+    again with the same dataset and settings, it resumes there (``r2rdreamer.policy.checkpoint``)."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -83,10 +87,13 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
                          "convert this one with `r2rdreamer convert SRC DST --format lerobot`", str(dataset))
     if out.exists():
         raise InputError("already exists", str(out))
+    tmp = out.with_name(f".{out.name}.partial")
+    key = checkpoint.training_key(dataset, config)
+    saved = checkpoint.load(tmp, key) if tmp.is_dir() else None  # a killed run of this training: resumed
     first = open_dataset(dataset).episode(0)  # our reader's checks first: a damaged file gets its own message
-    meta, key, inputs, outputs = _features(dataset, config.camera)
+    meta, key_camera, inputs, outputs = _features(dataset, config.camera)
     device = pick_device(config.device)
-    image_hw = tuple(inputs[key].shape[1:])
+    image_hw = tuple(inputs[key_camera].shape[1:])
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
@@ -95,20 +102,38 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
     deltas = delta_timestamps(policy.config, inputs, fps)
-    tmp = out.with_name(f".{out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    if saved is None:
+        shutil.rmtree(tmp, ignore_errors=True)
+    shutil.rmtree(tmp / FRAMES_DIR, ignore_errors=True)
+    tmp.mkdir(parents=True, exist_ok=True)
     base = LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas, video_backend="pyav")
-    FrameCache(base, tmp / FRAMES_DIR, keys={key}).install()  # the camera's video decoded once, not per sample
+    FrameCache(base, tmp / FRAMES_DIR, keys={key_camera}).install()  # the camera's video decoded once, not per sample
     data = ReencodedDataset(base, actions)
+    order = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
-                                         generator=torch.Generator().manual_seed(config.seed), num_workers=0)
-    losses: list[float] = []
+                                         generator=order, num_workers=0)
     schedule = lr_schedule(opt, config)
     ema = WeightAverage(policy, config.ema) if config.ema else None
-    t0, step = time.perf_counter(), 0
-    while step < config.steps:
-        for batch in loader:
+    resumed = checkpoint.restore(saved, policy, opt, schedule, ema) if saved is not None else None
+    if resumed is not None:
+        log(f"resuming at step {resumed.step} from {tmp / checkpoint.STATE_FILE}")
+    step, losses = (resumed.step, list(resumed.losses)) if resumed else (0, [])
+    t0 = time.perf_counter()
+
+    def late() -> bool:
+        return config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes
+
+    while step < config.steps and not late():
+        if resumed is not None:  # the interrupted epoch again, in the same order, without its done batches
+            order.set_state(resumed.epoch_rng)
+        epoch_rng, done = order.get_state(), resumed.batches if resumed else 0
+        batches = iter(loader)
+        for _ in zip(range(done), batches):
+            pass
+        if resumed is not None:
+            checkpoint.set_rng(resumed)
+            resumed = None
+        for batch in batches:
             loss, _ = policy.forward(pre(batch))
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -119,14 +144,15 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             if ema is not None:
                 ema.update(policy)
             losses.append(float(loss.detach()))
-            step += 1
-            late = config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes
-            if step % config.save_every == 0 or step == config.steps or late:
+            step, done = step + 1, done + 1
+            stop = step >= config.steps or late()
+            if step % config.save_every == 0 and not stop:
+                progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device))
+                checkpoint.save(tmp, key, progress, policy, opt, schedule, ema)
+            if step % config.save_every == 0 or stop:
                 log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f} ({time.perf_counter() - t0:.0f} s)")
-            if step >= config.steps or late:
+            if stop:
                 break
-        if config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes:
-            break
     if ema is not None:  # the averaged weights are the policy
         ema.copy_to(policy)
     policy.save_pretrained(tmp / "policy")
@@ -138,7 +164,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     task = start.task if start else None
     lengths = list(meta.episodes["length"]) if meta.episodes is not None else [first.num_frames]
     tail = np.mean(losses[-max(1, len(losses) // 10):]) if losses else float("nan")
-    run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key, "image_hw": list(image_hw), "fps": fps,
+    run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key_camera, "image_hw": list(image_hw), "fps": fps,
            "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
            "policy_action_spec": actions.policy.to_dict(),
            "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),
@@ -151,5 +177,6 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
     loss_plot(losses, tmp / "loss.png")
     shutil.rmtree(tmp / FRAMES_DIR)
+    (tmp / checkpoint.STATE_FILE).unlink(missing_ok=True)
     tmp.rename(out)
     return out
