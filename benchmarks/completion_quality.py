@@ -4,7 +4,7 @@
    (seed 200), 160x120 front camera.
 2. Writes self-supervised pairs (projection-consistent and object-drop, 17 frames at 64x48)
    from the training demos, and held-out pairs from the evaluation demos.
-3. Trains the `small-cpu` preset for `--minutes` on the training pairs.
+3. Trains the `small-cpu` preset for `--minutes` (or `--train-steps`) on the training pairs.
 4. On the held-out pairs (ground truth = the clip itself): PSNR / SSIM inside the holes and a
    flicker figure (mean |frame t+1 - frame t warped by the ground truth's DIS flow| inside the
    holes, 8-bit levels) for black holes (none), classical, the learned model's raw output and
@@ -14,8 +14,8 @@
    background (the model fills every unknown pixel) and wan (the default: unknown environment
    pixels the fused background knows are control pixels).
 
-    .venv/bin/python benchmarks/completion_quality.py [--minutes 30] [--pairs 240] [--heldout 24]
-        [--augmented 4] [--steps 20] [--out DIR] [--checkpoint CKPT]
+    .venv/bin/python benchmarks/completion_quality.py [--minutes 30 | --train-steps N] [--pairs 240]
+        [--heldout 24] [--augmented 4] [--steps 20] [--out DIR] [--checkpoint CKPT]
 
 ``--checkpoint`` evaluates a trained checkpoint (skips writing training pairs and training).
 """
@@ -105,7 +105,9 @@ class Score:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--minutes", type=float, default=30.0, help="training's wall-clock budget")
+    ap.add_argument("--train-steps", type=int, default=None, help="a training step budget instead of --minutes "
+                    "(the same model on a loaded or another machine)")
     ap.add_argument("--pairs", type=int, default=240)
     ap.add_argument("--heldout", type=int, default=24)
     ap.add_argument("--augmented", type=int, default=4)
@@ -129,7 +131,8 @@ def main() -> None:
         if args.checkpoint is None:
             t0 = time.perf_counter()
             cm = train(TrainConfig(pairs=str(root / "pairs"), out=str(root / "train"), preset="small-cpu",
-                                   steps=10**6, minutes=args.minutes, save_every=50), log=lambda m: print(m, flush=True))
+                                   steps=args.train_steps or 10**6,
+                                   minutes=None if args.train_steps else args.minutes, save_every=50), log=lambda m: print(m, flush=True))
             print(f"trained small-cpu for {time.perf_counter() - t0:.0f} s ({cm.step} steps of batch 2)", flush=True)
         cm = load(ckpt)
         print(f"checkpoint: {cm.preset.name}, {cm.step} steps", flush=True)
