@@ -50,6 +50,7 @@ CELLS = ("1", "1+aug", "1+aug-wan", "5", "15", "30")
 LABELS = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer (classical)",
           "1+aug-wan": "1 source + R2RDreamer (wan)"}
 L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
+PRESETS_ROWS = Path(__file__).resolve().parents[1] / "docs" / "results" / "presets.jsonl"
 
 
 def command(*args: str) -> str:
@@ -209,10 +210,11 @@ def run_cell(task: str, cell: str, root: Path, args):
             *settings, *(["--preset", args.preset] if args.preset else []))
     train_s = time.perf_counter() - t0
     cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0")
-    if cell == "1":  # the ladder's first rung: memorise the one demo
-        cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1")
-        at = json.loads((run / "eval_source" / "eval.json").read_text())
-        extra["at_source"] = {"successes": at["successes"], "trials": at["trials"]}
+    # from the first training demo's own configuration: for cell 1 the ladder's first rung (memorise the one
+    # demo); for the others whether the policy fits its own data, which tells under-fitting from not generalising
+    cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1")
+    at = json.loads((run / "eval_source" / "eval.json").read_text())
+    extra["at_source"] = {"successes": at["successes"], "trials": at["trials"]}
     report = json.loads((run / "eval" / "eval.json").read_text())
     meta = json.loads((run / "run.json").read_text())
     return CellSummary.from_eval(task, cell, report, meta, seconds=round(time.perf_counter() - t0, 1),
@@ -248,17 +250,33 @@ def table(cells: dict, tasks: list[str]) -> str:
     return "\n".join(lines) + ("\n\n1 source + R2RDreamer minus 1 source: " + "; ".join(diffs) if diffs else "")
 
 
-def ladder(cells: dict, tasks: list[str]) -> str:
-    """L1 (memorisation) and L2 (generalisation is possible) per task, with their targets."""
+def ladder(cells: dict, tasks: list[str], presets: dict | None = None) -> str:
+    """L1 (memorisation) and L2 (generalisation is possible) per task, with their targets. L1 comes
+    from the task's cell 1, else from ``presets`` (``policy_presets.py``'s row of the same variant,
+    the same one-demo training and check)."""
     l1, l2 = [], []
     for task in tasks:
         one, thirty = cells.get((task, "1")), cells.get((task, "30"))
         at = one.extra.get("at_source") if one else None
-        l1.append(f"{task} {at['successes']}/{at['trials']}" if at else f"{task} not run")
+        row = (presets or {}).get(task)
+        if at:
+            l1.append(f"{task} {at['successes']}/{at['trials']}")
+        elif row:
+            l1.append(f"{task} {row['successes']}/{row['trials']} (policy_presets.py)")
+        else:
+            l1.append(f"{task} not run")
         l2.append(f"{task} {thirty.successes}/{thirty.trials}" if thirty else f"{task} not run")
     return (f"L1 memorisation, the 1-demo policy from its own configuration (target >= {L1_TARGET}/{L1_TRIALS} "
             f"on every task): " + ", ".join(l1) + f"\nL2 generalisation, 30 workspace demos on the held-out set "
             f"(target >= {L2_TARGET:.0%} on three of four tasks): " + ", ".join(l2))
+
+
+def preset_rows(path: Path, variant: str) -> dict:
+    """``policy_presets.py``'s committed rows of ``variant``, per task (the last one of each)."""
+    if not path.is_file():
+        return {}
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return {r["task"]: r for r in rows if r.get("variant") == variant}
 
 
 def details(cells: dict, tasks: list[str]) -> str:
@@ -274,6 +292,8 @@ def details(cells: dict, tasks: list[str]) -> str:
                 for name in t.get("stages") or ():
                     stages[name] = stages.get(name, 0) + 1
             cover = f", coverage {s.extra['coverage']:.2f}" if "coverage" in s.extra else ""
+            at = s.extra.get("at_source")
+            cover += f", {at['successes']}/{at['trials']} from its first training demo's configuration" if at else ""
             lines.append(f"  {task} {cell}: {s.steps} steps = {s.epochs:.1f} epochs, final loss {s.final_loss:.4f}, "
                          f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
                          + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
@@ -343,7 +363,7 @@ def main() -> None:
     all_tasks = list(TASKS)
     print(f"\nDiffusion Policy, full success on the held-out configurations (from {args.cells_dir}):\n")
     print(table(done, all_tasks))
-    print("\n" + ladder(done, all_tasks))
+    print("\n" + ladder(done, all_tasks, preset_rows(PRESETS_ROWS, args.variant)))
     print("\nPer cell:\n" + details(done, all_tasks))
     for task in all_tasks:
         if any(t == task for t, _ in done):
