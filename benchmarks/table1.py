@@ -209,10 +209,13 @@ def run_cell(task: str, cell: str, root: Path, args):
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []))
     train_s = time.perf_counter() - t0
-    cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0")
+    workers = ["--workers", str(args.eval_workers)]
+    cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0",
+        *workers)
     # from the first training demo's own configuration: for cell 1 the ladder's first rung (memorise the one
     # demo); for the others whether the policy fits its own data, which tells under-fitting from not generalising
-    cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1")
+    cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1",
+        *workers)
     at = json.loads((run / "eval_source" / "eval.json").read_text())
     extra["at_source"] = {"successes": at["successes"], "trials": at["trials"]}
     report = json.loads((run / "eval" / "eval.json").read_text())
@@ -341,6 +344,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
     ap.add_argument("--wan-checkpoint", type=Path, default=None, help="the learned completion for 1+aug-wan")
+    ap.add_argument("--eval-workers", type=int, default=1, help="processes per evaluation (same outcomes for any)")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
     args = ap.parse_args()
     apply_variant(args)

@@ -49,6 +49,15 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
                  str(tmp_path / "again")]) == 0
     again = json.loads((tmp_path / "again" / "eval.json").read_text())
     assert again["per_trial"] == report["per_trial"]
+    # two processes split the trials (trial i seeded by seed + i, one thread each): the same report
+    assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "0", "--out",
+                 str(tmp_path / "one")]) == 0
+    assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "2", "--workers", "2",
+                 "--out", str(tmp_path / "two")]) == 0
+    one, two = (json.loads((tmp_path / k / "eval.json").read_text()) for k in ("one", "two"))
+    assert [t["index"] for t in two["per_trial"]] == [0, 1, 2] and two["per_trial"] == one["per_trial"]
+    assert one["per_trial"][:2] == report["per_trial"]
+    assert sorted(p.name for p in (tmp_path / "two").glob("*.mp4")) == ["rollout_00.mp4", "rollout_01.mp4"]
     assert report["configurations"] == "held-out"
     # the memorisation check: seeded rollouts from the training demo's own configuration
     assert main(["policy", "eval", str(run), "--at-source", "--trials", "2", "--max-steps", "12", "--videos", "0"]) == 0
@@ -62,6 +71,7 @@ def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):
         (["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--preset", "huge"], "preset must be one of"),
         (["policy", "eval", str(tmp_path)], "not a policy run"),
         (["policy", "eval", str(tmp_path), "--trials", "40"], "must be in 1..32"),
+        (["policy", "eval", str(tmp_path), "--workers", "0"], "--workers"),
     ]:
         assert main(argv) == 2, argv
         assert message in capsys.readouterr().err

@@ -39,6 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--videos", type=int, default=2)
     e.add_argument("--seed", type=int, default=0, help="trial i draws the policy's noise from seed + i")
     e.add_argument("--out", type=Path, default=None, help="folder for eval.json and rollout videos (default RUN/eval)")
+    e.add_argument("--workers", type=int, default=1, help="processes that split the trials (one thread each; the "
+                   "report is the same for any number)")
     e.set_defaults(handler=run_eval)
 
 
@@ -65,6 +67,7 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.trials is not None and not 1 <= args.trials <= 32:
         raise InputError("must be in 1..32 (the task's held-out configurations)", "--trials")
     out = args.out or args.run / ("eval_source" if args.at_source else "eval")
-    report = evaluate(args.run, args.task, args.trials, args.videos, out, args.max_steps, args.seed, args.at_source)
+    report = evaluate(args.run, args.task, args.trials, args.videos, out, args.max_steps, args.seed, args.at_source,
+                      args.workers)
     print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
     return 0

@@ -77,31 +77,30 @@ def load_run(run: Path):
 
 
 def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
-             out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0, at_source: bool = False) -> dict:
+             out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0, at_source: bool = False,
+             workers: int = 1) -> dict:
     """Roll the policy out on the task's held-out configurations; returns the report (also
     written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given).
-    Trial ``i`` draws the policy's noise from ``seed + i``: the same run gives the same report.
+    Trial ``i`` draws the policy's noise from ``seed + i`` and runs on one thread: the same run
+    gives the same report, for any number of ``workers`` (processes that split the trials).
     ``at_source``: every trial starts instead from the first training episode's own
     configuration (``trials`` of them, default 10): the memorisation check a working loop of
     observation, action decoding and control passes with one demo."""
-    import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
-    from r2rdreamer.core.actions import ActionSpec
-    from r2rdreamer.sim.env import TabletopEnv
-    from r2rdreamer.sim.tasks import TASKS, make_task
-    from r2rdreamer.sim.world import CAMERAS
+    from concurrent.futures import ProcessPoolExecutor
+    from functools import partial
+    from multiprocessing import get_context
 
-    policy, pre, post, meta = load_run(run)
+    from r2rdreamer.sim.tasks import TASKS, make_task
+
+    if workers < 1:
+        raise InputError(f"must be >= 1, got {workers}", "--workers")
+    loaded = load_run(run)
+    meta = loaded[3]
+    sim_camera(meta, run)
     name = task_name or meta.get("task")
     if name not in TASKS:
         raise InputError(f"unknown task {name!r} (tasks: {', '.join(TASKS)})", "--task")
     task = make_task(name)
-    camera = meta["camera_key"].removeprefix("observation.images.")
-    specs = tuple(c for c in CAMERAS if c.name == camera)
-    if not specs:
-        raise InputError(f"the policy sees camera {camera!r}, which the simulator does not have", str(run))
-    h, w = meta["image_hw"]
-    env = TabletopEnv(task, specs, (w, h))
-    spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
     if at_source:
         source = meta.get("source_configuration")
         if not source:
@@ -111,22 +110,21 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     else:
         configs = task.evaluation_set()[: trials or None]
     limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
-    results, device = [], policy.config.device
-    try:
-        for i, poses in enumerate(configs):
-            frames = [] if out_dir is not None and i < videos else None
-            torch.manual_seed(seed + i)
-            results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
-            if frames:
-                write_video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
-        stage_names = list(env.stages())  # the names, in the task's order, do not depend on the state
-    finally:
-        env.close()
+    jobs = list(enumerate(configs))
+    common = dict(limit=limit, seed=seed, out_dir=out_dir, videos=videos)
+    workers = min(workers, len(jobs)) or 1
+    if workers == 1:
+        results, stage_names = run_trials(run, name, jobs, loaded=loaded, **common)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            parts = list(pool.map(partial(run_trials, run, name, **common), [jobs[k::workers] for k in range(workers)]))
+        results = sorted((r for part, _ in parts for r in part), key=lambda r: r.index)
+        stage_names = parts[0][1]
     successes = sum(r.success for r in results)
     report = {"task": name, "run": str(run), "configurations": "source" if at_source else "held-out",
               "trials": len(results), "successes": successes,
               "success_rate": successes / max(len(results), 1), "max_steps": limit, "seed": seed,
-              "device": str(device),
+              "device": str(loaded[0].config.device),
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "stages": {s: sum(s in r.stages for r in results) for s in stage_names},
@@ -135,6 +133,48 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "eval.json").write_text(json.dumps(report, indent=1))
     return report
+
+
+def sim_camera(meta: dict, run: Path):
+    """The policy's camera name and the simulator's camera of that name."""
+    from r2rdreamer.sim.world import CAMERAS
+
+    camera = meta["camera_key"].removeprefix("observation.images.")
+    specs = [c for c in CAMERAS if c.name == camera]
+    if not specs:
+        raise InputError(f"the policy sees camera {camera!r}, which the simulator does not have", str(run))
+    return camera, specs[0]
+
+
+def run_trials(run: Path, task_name: str, jobs: list[tuple[int, dict]], limit: int, seed: int,
+               out_dir: Path | None, videos: int, loaded=None) -> tuple[list[Trial], list[str]]:
+    """The trials ``jobs`` (index, initial object poses) of one process, each seeded by
+    ``seed + index`` on one thread; returns them and the task's stage names. Trials with an index
+    below ``videos`` write ``out_dir/rollout_<index>.mp4``."""
+    import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
+    from r2rdreamer.core.actions import ActionSpec
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.tasks import make_task
+
+    policy, pre, post, meta = loaded or load_run(run)
+    camera, spec_cam = sim_camera(meta, run)
+    h, w = meta["image_hw"]
+    env = TabletopEnv(make_task(task_name), (spec_cam,), (w, h))
+    spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
+    threads, results = torch.get_num_threads(), []
+    torch.set_num_threads(1)  # the same arithmetic whichever process runs a trial
+    try:
+        for i, poses in jobs:
+            frames = [] if out_dir is not None and i < videos else None
+            torch.manual_seed(seed + i)
+            results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
+            if frames:
+                write_video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
+        stage_names = list(env.stages())  # the names, in the task's order, do not depend on the state
+    finally:
+        env.close()
+        torch.set_num_threads(threads)
+    return results, stage_names
 
 
 def control_step(env, policy, pre, post, spec, meta, camera: str, gripper: float,
