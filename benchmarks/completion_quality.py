@@ -132,7 +132,8 @@ def main() -> None:
             t0 = time.perf_counter()
             cm = train(TrainConfig(pairs=str(root / "pairs"), out=str(root / "train"), preset="small-cpu",
                                    steps=args.train_steps or 10**6,
-                                   minutes=None if args.train_steps else args.minutes, save_every=50), log=lambda m: print(m, flush=True))
+                                   minutes=None if args.train_steps else args.minutes, save_every=50),
+                       log=lambda m: print(m, flush=True))
             print(f"trained small-cpu for {time.perf_counter() - t0:.0f} s ({cm.step} steps of batch 2)", flush=True)
         cm = load(ckpt)
         print(f"checkpoint: {cm.preset.name}, {cm.step} steps", flush=True)

@@ -13,14 +13,12 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import torch
 
-EXE = str(Path(sys.executable).with_name("r2rdreamer"))
+from _run import run
 
 
 def main() -> None:
@@ -44,13 +42,13 @@ def main() -> None:
     seconds: dict[int, list[float]] = {b: [] for b in batches}
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "src"
-        subprocess.run([EXE, "sim", "record", "--task", args.task, "--episodes", "1", "--seed", "0", "--out", str(data),
-                        "--size", args.size, "--cameras", "front", "--quiet"], check=True, capture_output=True)
+        run([], "sim", "record", "--task", args.task, "--episodes", "1", "--seed", "0", "--out", str(data),
+            "--size", args.size, "--cameras", "front", "--quiet")
         for r in range(args.repeats):
             for b in batches:
                 config = PolicyTrainConfig(**{**settings, "steps": args.steps, "batch": b, "save_every": 10**6})
-                run = train_policy(data, Path(tmp) / f"run_{r}_{b}", config, log=lambda line: None)
-                seconds[b].append(json.loads((run / "run.json").read_text())["seconds"] / args.steps)
+                done = train_policy(data, Path(tmp) / f"run_{r}_{b}", config, log=lambda line: None)
+                seconds[b].append(json.loads((done / "run.json").read_text())["seconds"] / args.steps)
     print(f"{args.variant} at {args.size}, {args.threads} thread(s), {args.steps} steps per run, "
           f"{args.repeats} runs per batch size (median, range):\n")
     print(f"| batch | s / step | samples / s | samples / s over batch {batches[0]}'s |\n|---|---|---|---|")

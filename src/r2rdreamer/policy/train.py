@@ -89,7 +89,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
         raise InputError("already exists", str(out))
     tmp = out.with_name(f".{out.name}.partial")
     key = checkpoint.training_key(dataset, config)
-    saved = checkpoint.load(tmp, key) if tmp.is_dir() else None  # a killed run of this training: resumed
+    saved = checkpoint.load(tmp, key)  # a killed run of this training (None: a fresh start)
     first = open_dataset(dataset).episode(0)  # our reader's checks first: a damaged file gets its own message
     meta, key_camera, inputs, outputs = _features(dataset, config.camera)
     device = pick_device(config.device)
