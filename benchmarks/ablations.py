@@ -8,7 +8,8 @@ share. Settings: default (classical completion), no occlusion reasoning (plain z
 background, no completion (black holes), and the learned model (`wan`) when part 2 trained one or
 `--checkpoint` names one.
 
-Part 2, the completion model (retrained): `small-cpu` is trained for `--minutes` per setting on
+Part 2, the completion model (retrained): `small-cpu` is trained for `--minutes` (or, the same
+model on any machine and load, `--train-steps`) per setting on
 `--pairs` pairs of the training sources: default (half projection-consistent, half object-drop,
 lambda 2), no object-drop pairs, no projection-consistent pairs, lambda 0 and lambda 10. Each is
 scored inside the holes of one fixed held-out pair set (both kinds), with and without the
@@ -20,7 +21,7 @@ demos of each part-1 setting, closed-loop success on the task's 32 held-out conf
 Results are kept in OUT/results/*.json and reused, so a run can be resumed or extended.
 
     .venv/bin/python benchmarks/ablations.py --out ablations [--task pot_food] [--parts 1,2]
-        [--num 8] [--minutes 5] [--pairs 120] [--heldout 16] [--steps 3000] [--checkpoint CKPT]
+        [--num 8] [--minutes 5 | --train-steps N] [--pairs 120] [--heldout 16] [--steps 3000] [--checkpoint CKPT]
 """
 
 from __future__ import annotations
@@ -110,8 +111,9 @@ def train_model(root: Path, sources: list[Path], name: str, args) -> Path:
                     config=PairConfig(PAIRS.frames, PAIRS.size, projection_share=share), previews=0)
     run = root / "models" / name.replace(" ", "_")
     if not (run / "checkpoint").exists():
-        train(TrainConfig(pairs=str(pairs), out=str(run), preset="small-cpu", steps=10**6, minutes=args.minutes,
-                          lam=lam, save_every=50, seed=args.seed), log=lambda m: None)
+        train(TrainConfig(pairs=str(pairs), out=str(run), preset="small-cpu", steps=args.train_steps or 10**6,
+                          minutes=None if args.train_steps else args.minutes, lam=lam, save_every=50, seed=args.seed),
+              log=lambda m: None)
     return run / "checkpoint"
 
 
@@ -155,7 +157,8 @@ def main() -> None:
     ap.add_argument("--task", default="pot_food")
     ap.add_argument("--parts", default="1,2")
     ap.add_argument("--num", type=int, default=8, help="augmented demos per part-1 setting")
-    ap.add_argument("--minutes", type=float, default=5.0, help="training budget per part-2 model")
+    ap.add_argument("--minutes", type=float, default=5.0, help="wall-clock training budget per part-2 model")
+    ap.add_argument("--train-steps", type=int, default=None, help="a step budget per part-2 model instead of --minutes")
     ap.add_argument("--pairs", type=int, default=120)
     ap.add_argument("--heldout", type=int, default=16)
     ap.add_argument("--sample-steps", type=int, default=20)
@@ -172,7 +175,8 @@ def main() -> None:
         heldout = root / "pairs" / "heldout"
         if not (heldout / "index.json").is_file():
             write_pairs(scenes([source]), heldout, args.heldout, seed=2, config=PAIRS, previews=0)
-        print(f"\n{args.task}: completion model, small-cpu {args.minutes:g} min each, {args.pairs} pairs; "
+        budget = f"{args.train_steps} steps" if args.train_steps else f"{args.minutes:g} min"
+        print(f"\n{args.task}: completion model, small-cpu {budget} each, {args.pairs} pairs; "
               f"{args.heldout} held-out clips (PSNR / SSIM inside the holes, flicker in levels)\n")
         print("| setting | steps | raw | with composition |\n|---|---|---|---|")
         for name in MODELS:

@@ -15,7 +15,7 @@
    pixels the fused background knows are control pixels).
 
     .venv/bin/python benchmarks/completion_quality.py [--minutes 30 | --train-steps N] [--pairs 240]
-        [--heldout 24] [--augmented 4] [--steps 20] [--out DIR] [--checkpoint CKPT]
+        [--heldout 24] [--augmented 4] [--steps 20] [--out DIR] [--checkpoint CKPT] [--tasks pot_food,...]
 
 ``--checkpoint`` evaluates a trained checkpoint (skips writing training pairs and training).
 """
@@ -57,8 +57,9 @@ def record(root: Path, seed: int) -> list[Path]:
     paths = []
     for task in TASKS:
         path = root / f"{task}_{seed}"
-        cli("sim", "record", "--task", task, "--episodes", "1", "--seed", str(seed), "--out", str(path), "--size",
-            "160x120", "--cameras", "front", "--quiet")
+        if not path.exists():  # a kept --out folder reuses its sources
+            cli("sim", "record", "--task", task, "--episodes", "1", "--seed", str(seed), "--out", str(path),
+                "--size", "160x120", "--cameras", "front", "--quiet")
         paths.append(path)
     return paths
 
@@ -114,7 +115,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20, help="sampling steps")
     ap.add_argument("--out", type=Path, default=None, help="keep the work folder here (default: temporary)")
     ap.add_argument("--checkpoint", type=Path, default=None, help="evaluate this checkpoint instead of training")
+    ap.add_argument("--tasks", default=",".join(TASKS), help="the tasks whose augmented demos are scored "
+                    "(held-out pairs always come from every task)")
     args = ap.parse_args()
+    if unknown := set(args.tasks.split(",")) - set(TASKS):
+        ap.error(f"--tasks: unknown task {sorted(unknown)[0]!r}")
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
         root.mkdir(parents=True, exist_ok=True)
@@ -165,6 +170,8 @@ def main() -> None:
         print("| task | backend | completed in holes PSNR / SSIM | unknown px |\n|---|---|---|---|")
         for src in eval_src:
             task = src.name.rsplit("_", 1)[0]
+            if task not in args.tasks.split(","):
+                continue
             for backend in backends:
                 out = root / "aug" / task / backend.replace(", ", "_").replace(" ", "_")
                 extra = ["--completion-checkpoint", str(ckpt), "--config", str(configs[backend])] \
