@@ -35,6 +35,9 @@ VARIANTS: dict[str, dict] = {
     # fast64 with more steps: fast64's loss fell until the cosine schedule took the LR to ~0
     "long64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": DDPM},
+    # long64 at twice the resolution: objects four times the pixels, ResNet-18's last map 4x4 instead of 2x2
+    "long128": {"size": "128x128", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine",
+                "lr": 3e-4, "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
