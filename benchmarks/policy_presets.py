@@ -38,6 +38,9 @@ VARIANTS: dict[str, dict] = {
     # long64 at twice the resolution: objects four times the pixels, ResNet-18's last map 4x4 instead of 2x2
     "long128": {"size": "128x128", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine",
                 "lr": 3e-4, "overrides": DDPM},
+    # long64 on a 17000-step schedule: as many epochs of hang_cup's demo as long64 gave pot_food's
+    "long64_17k": {"size": "64x64", "preset": "cpu", "steps": 17000, "ema": 0.9999, "lr_schedule": "cosine",
+                   "lr": 3e-4, "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
