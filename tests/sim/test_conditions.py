@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from r2rdreamer.cli import main
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset
 from r2rdreamer.sim.appearance import Appearance, Lighting, repaint_arm
 from r2rdreamer.sim.env import TabletopEnv
@@ -117,3 +118,13 @@ def test_sim_record_realistic_states_its_conditions_and_refuses_bad_strengths(tm
                      "--quiet", *bad])
         err = capsys.readouterr().err.strip()
         assert code == 2 and field in err and len(err.splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
+def test_a_recorded_appearance_round_trips_and_a_damaged_one_names_its_field():
+    look = Appearance(arm_rgba=(0.5, 0.4, 0.3, 1.0), light_drift=0.2, light_periods=2.0)
+    assert Appearance.from_dict(look.to_dict()) == look
+    for bad, field in (({"arm_rgba": [0.5, 0.4]}, "look.arm_rgba"), ({"light_drift": "x"}, "look.light_drift"),
+                       ({"arm_rgba": [2.0, 0.0, 0.0, 1.0]}, "look"), ({"colour": 1}, "look")):
+        with pytest.raises(InputError) as err:
+            Appearance.from_dict(bad, "look")
+        assert err.value.where == field

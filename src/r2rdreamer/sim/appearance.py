@@ -11,8 +11,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+
+from r2rdreamer.core.mapping import from_mapping
 
 
 @dataclass(frozen=True)
@@ -35,8 +38,9 @@ class Appearance:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Appearance":
-        return cls(**{**data, "arm_rgba": tuple(data["arm_rgba"])})
+    def from_dict(cls, data: Any, where: str = "appearance") -> "Appearance":
+        """From ``to_dict``'s mapping; a damaged one raises ``InputError`` naming ``where``'s field."""
+        return from_mapping(cls, data, where)
 
     def light_scale(self, t: int, num_frames: int, phase: float) -> float:
         """The lights' intensity factor at frame ``t`` of ``num_frames``."""

@@ -63,7 +63,7 @@ def recorded_appearance(episode: Episode) -> tuple[Appearance | None, float]:
     look = (sim.get("conditions") or {}).get("appearance")
     if look is None:
         return None, 0.0
-    return Appearance.from_dict(look), float(sim.get("light_phase", 0.0))
+    return Appearance.from_dict(look, "provenance.extra.sim.conditions.appearance"), float(sim.get("light_phase", 0.0))
 
 
 class Judge:
