@@ -101,3 +101,12 @@ def test_the_pipeline_never_imports_the_simulator_or_the_policies():
     for package in ("core", "geometry", "io", "perception", "scene", "robot", "editing", "projection", "completion",
                     "augment", "utils"):
         assert not {"sim", "policy", "commands"} & _package_deps(graph, package), package
+
+
+def test_every_module_is_named_in_the_layout():
+    """docs/architecture.md names each module (sub-command modules and task modules are covered by
+    their folder's line)."""
+    text = (PACKAGE.parents[1] / "docs" / "architecture.md").read_text()
+    unnamed = [str(p.relative_to(PACKAGE)) for p in sorted(PACKAGE.rglob("*.py"))
+               if p.name != "__init__.py" and p.parent.name not in ("commands", "tasks") and p.name not in text]
+    assert not unnamed, f"docs/architecture.md does not name {unnamed}"
