@@ -1,0 +1,158 @@
+"""Can the policy's image encoder find the objects at a given image size? A supervised probe.
+
+Diffusion Policy has to read where the objects are from the image. This probe asks the same
+encoder the ``cpu`` preset trains (lerobot's ``DiffusionRgbEncoder``: ResNet-18 with group norm,
+spatial-softmax keypoints, the preset's crop) the question directly: regress every object's
+world-frame (x, y) from the first front-camera frame, with a linear head, by plain supervised
+training. Training images: ``--train`` configurations drawn over the task's workspace (seeds
+from ``--seed``, as the workspace baselines are); test images: the task's 32 held-out
+evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
+the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
+object in cm (median, 90th percentile), against the error of always answering the training
+mean (the same run), and the seconds the training took.
+
+The headline, fixed before any result: the median held-out error over all objects, per size.
+The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
+cannot localise here will not localise inside the policy; one that can says the fault is in
+the policy's training, not the pixels.
+
+    .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
+        [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--out FILE.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
+from r2rdreamer.policy.config import PolicyTrainConfig
+from r2rdreamer.policy.models import diffusion_config
+from r2rdreamer.sim.env import TabletopEnv
+from r2rdreamer.sim.tasks import make_task
+from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
+
+
+def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int]) -> np.ndarray:
+    """The front camera's first frame per configuration, ``uint8 (N, H, W, 3)``, the arm at home."""
+    front = tuple(c for c in DEFAULT_CAMERAS if c.name == "front")
+    env = TabletopEnv(task, front, size)
+    try:
+        frames = []
+        for poses in configurations:
+            env.reset(poses)
+            frames.append(env.observe(with_depth=False, with_masks=False)["front"][0].copy())
+        return np.stack(frames)
+    finally:
+        env.close()
+
+
+def targets(task, configurations: list[dict[str, np.ndarray]]) -> np.ndarray:
+    """Every object's world-frame (x, y) in metres, ``(N, 2 * objects)``, in the task's object order."""
+    return np.array([[v for o in task.objects for v in poses[o.name][:2, 3]] for poses in configurations])
+
+
+class Probe(torch.nn.Module):
+    """The policy's image encoder with a linear head onto the standardised object positions."""
+
+    def __init__(self, size: tuple[int, int], outputs: int) -> None:
+        super().__init__()
+        from lerobot.configs.types import FeatureType, PolicyFeature
+        from lerobot.policies.diffusion.modeling_diffusion import DiffusionRgbEncoder
+
+        w, h = size
+        inputs = {"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(7,)),
+                  "observation.images.front": PolicyFeature(type=FeatureType.VISUAL, shape=(3, h, w))}
+        action = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
+        cfg = diffusion_config(inputs, action, (h, w), PolicyTrainConfig(preset="cpu"), "cpu")
+        self.encoder = DiffusionRgbEncoder(cfg)
+        self.head = torch.nn.Linear(self.encoder.feature_dim, outputs)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.head(self.encoder(images))
+
+
+def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int, batch: int,
+          seed: int) -> tuple[np.ndarray, float]:
+    """Train on ``images`` -> ``y`` (metres); the held-out predictions (metres) and the seconds."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
+    xt = torch.from_numpy(test_images).permute(0, 3, 1, 2).float() / 255.0
+    mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
+    y_mean, y_std = y.mean(0), y.std(0) + 1e-6
+    yn = torch.from_numpy((y - y_mean) / y_std).float()
+    model = Probe((images.shape[2], images.shape[1]), y.shape[1])
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-4, weight_decay=1e-6)
+    model.train()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        idx = torch.from_numpy(rng.integers(0, len(x), batch))
+        loss = torch.nn.functional.mse_loss(model((x[idx] - mean) / std), yn[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    seconds = time.perf_counter() - t0
+    model.eval()
+    with torch.no_grad():
+        pred = model((xt - mean) / std).numpy()
+    return pred * y_std + y_mean, seconds
+
+
+def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per configuration and object, the (x, y) distance in cm, ``(N, objects)``."""
+    d = (pred - truth).reshape(len(truth), -1, 2)
+    return 100.0 * np.linalg.norm(d, axis=-1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", default="build_bridge")
+    ap.add_argument("--sizes", default="64x64,128x128")
+    ap.add_argument("--train", type=int, default=400, help="training configurations over the workspace")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    task = make_task(args.task)
+    train = [task.sample_poses(np.random.default_rng(TRAIN_SEED_BASE + args.seed * 10_000 + i), "workspace")
+             for i in range(args.train)]
+    test = task.evaluation_set()
+    y, y_test = targets(task, train), targets(task, test)
+    names = [o.name for o in task.objects]
+    baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
+    rows = {"task": args.task, "train": args.train, "test": len(test), "steps": args.steps, "batch": args.batch,
+            "seed": args.seed, "threads": args.threads, "objects": names,
+            "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
+            "sizes": {}}
+    print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
+          f"{args.steps} steps at batch {args.batch}, {args.threads} thread(s)")
+    print(f"always the training mean: median {np.median(baseline):.1f} cm, p90 {np.percentile(baseline, 90):.1f} cm\n")
+    print("| size | median error (cm) | p90 (cm) | " + " | ".join(f"{n} median" for n in names) + " | train s |")
+    print("|---|---|---|" + "---|" * len(names) + "---|")
+    for text in args.sizes.split(","):
+        size = tuple(int(v) for v in text.lower().split("x"))
+        pred, seconds = probe(render_set(task, train, size), y, render_set(task, test, size), args.steps,
+                              args.batch, args.seed)
+        err = errors_cm(pred, y_test)
+        per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
+        rows["sizes"][text] = {"median_cm": float(np.median(err)), "p90_cm": float(np.percentile(err, 90)),
+                               "per_object_median_cm": per, "train_s": round(seconds, 1)}
+        print(f"| {text} | {np.median(err):.1f} | {np.percentile(err, 90):.1f} | "
+              + " | ".join(f"{per[n]:.1f}" for n in names) + f" | {seconds:.0f} |", flush=True)
+    if args.out:
+        args.out.write_text(json.dumps(rows, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
