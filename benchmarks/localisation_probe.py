@@ -9,7 +9,8 @@ from ``--seed``, as the workspace baselines are); test images: the task's 32 hel
 evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
 the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
 object in cm (median, 90th percentile), against the error of always answering the training
-mean (the same run), and the seconds the training took.
+mean (the same run), and the seconds the training took. Objects that look alike (the same
+geoms) are named: nothing in the image says which is which, so their errors include that.
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -112,6 +113,17 @@ def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return 100.0 * np.linalg.norm(d, axis=-1)
 
 
+def look_alikes(task) -> list[tuple[str, str]]:
+    """Pairs of objects with the same geoms (shape and colour): the image cannot tell them apart."""
+    objs = [o for o in task.objects if o.cloth is None]
+    return [(a.name, b.name) for i, a in enumerate(objs) for b in objs[i + 1:] if a.geoms == b.geoms]
+
+
+def swapped_share(pair: tuple[str, str], configurations: list[dict[str, np.ndarray]]) -> float:
+    """The share of configurations where the pair's first object lies at the larger world y."""
+    return float(np.mean([poses[pair[0]][1, 3] > poses[pair[1]][1, 3] for poses in configurations]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="build_bridge")
@@ -137,7 +149,15 @@ def main() -> None:
             "sizes": {}}
     print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
           f"{args.steps} steps at batch {args.batch}, {args.threads} thread(s)")
-    print(f"always the training mean: median {np.median(baseline):.1f} cm, p90 {np.percentile(baseline, 90):.1f} cm\n")
+    print(f"always the training mean: median {np.median(baseline):.1f} cm, p90 {np.percentile(baseline, 90):.1f} cm")
+    rows["look_alikes"] = []
+    for pair in look_alikes(task):  # their labels are not in the image: the head can only learn their mean
+        rows["look_alikes"].append({"pair": list(pair), "first_at_larger_y": {
+            "train": swapped_share(pair, train), "test": swapped_share(pair, test)}})
+        print(f"{pair[0]} and {pair[1]} look alike; {pair[0]} lies at the larger y in "
+              f"{swapped_share(pair, train):.0%} of the training and {swapped_share(pair, test):.0%} of the held-out "
+              "configurations")
+    print()
     print("| size | median error (cm) | p90 (cm) | " + " | ".join(f"{n} median" for n in names) + " | train s |")
     print("|---|---|---|" + "---|" * len(names) + "---|")
     for text in args.sizes.split(","):
