@@ -10,7 +10,8 @@ evaluation configurations. Each ``--sizes`` entry trains the same model for the 
 the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
 object in cm (median, 90th percentile), against the error of always answering the training
 mean (the same run), and the seconds the training took. Objects that look alike (the same
-geoms) are named: nothing in the image says which is which, so their errors include that.
+geoms) are named: nothing in the image says which is which, so their errors include that;
+``--order-look-alikes`` labels each such pair by y instead (the one at the smaller y first).
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -18,7 +19,8 @@ cannot localise here will not localise inside the policy; one that can says the 
 the policy's training, not the pixels.
 
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
-        [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--out FILE.json]
+        [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
+        [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -55,9 +57,19 @@ def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[in
         env.close()
 
 
-def targets(task, configurations: list[dict[str, np.ndarray]]) -> np.ndarray:
-    """Every object's world-frame (x, y) in metres, ``(N, 2 * objects)``, in the task's object order."""
-    return np.array([[v for o in task.objects for v in poses[o.name][:2, 3]] for poses in configurations])
+def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes: bool = False) -> np.ndarray:
+    """Every object's world-frame (x, y) in metres, ``(N, 2 * objects)``, in the task's object order.
+    ``order_look_alikes``: within each look-alike pair, the first slot holds the one at the smaller y
+    (a label the image can give)."""
+    pairs = look_alikes(task) if order_look_alikes else []
+    rows = []
+    for poses in configurations:
+        poses = dict(poses)
+        for a, b in pairs:
+            if poses[a][1, 3] > poses[b][1, 3]:
+                poses[a], poses[b] = poses[b], poses[a]
+        rows.append([v for o in task.objects for v in poses[o.name][:2, 3]])
+    return np.array(rows)
 
 
 class Probe(torch.nn.Module):
@@ -133,6 +145,8 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--order-look-alikes", action="store_true",
+                    help="label each look-alike pair by y (the smaller y first) instead of by name")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -140,10 +154,10 @@ def main() -> None:
     train = [task.sample_poses(np.random.default_rng(TRAIN_SEED_BASE + args.seed * 10_000 + i), "workspace")
              for i in range(args.train)]
     test = task.evaluation_set()
-    y, y_test = targets(task, train), targets(task, test)
+    y, y_test = targets(task, train, args.order_look_alikes), targets(task, test, args.order_look_alikes)
     names = [o.name for o in task.objects]
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
-    rows = {"task": args.task, "train": args.train, "test": len(test), "steps": args.steps, "batch": args.batch,
+    rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test), "steps": args.steps, "batch": args.batch,
             "seed": args.seed, "threads": args.threads, "objects": names,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
