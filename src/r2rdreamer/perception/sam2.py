@@ -87,7 +87,6 @@ class Sam2Segmenter(Segmenter):
     @property
     def predictor(self):
         if self._predictor is None:
-            import torch
             from sam2.build_sam import build_sam2_video_predictor
 
             device = pick_device(self.device)
