@@ -5,6 +5,7 @@ circle; stages do not import the stages after them; the pipeline never imports t
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "r2rdreamer"
@@ -103,10 +104,23 @@ def test_the_pipeline_never_imports_the_simulator_or_the_policies():
         assert not {"sim", "policy", "commands"} & _package_deps(graph, package), package
 
 
-def test_every_module_is_named_in_the_layout():
-    """docs/architecture.md names each module (sub-command modules and task modules are covered by
-    their folder's line)."""
+def _layout_sections() -> dict[str, str]:
+    """docs/architecture.md's layout block split by top-level package: name -> its lines."""
     text = (PACKAGE.parents[1] / "docs" / "architecture.md").read_text()
-    unnamed = [str(p.relative_to(PACKAGE)) for p in sorted(PACKAGE.rglob("*.py"))
-               if p.name != "__init__.py" and p.parent.name not in ("commands", "tasks") and p.name not in text]
-    assert not unnamed, f"docs/architecture.md does not name {unnamed}"
+    sections: dict[str, list[str]] = {}
+    current = ""
+    for line in text.split("src/r2rdreamer/", 1)[1].split("```", 1)[0].splitlines():
+        match = re.match(r"^  (\w+)/", line)
+        current = match.group(1) if match else current
+        sections.setdefault(current, []).append(line)
+    return {name: "\n".join(lines) for name, lines in sections.items()}
+
+
+def test_every_module_is_named_in_the_layout():
+    """docs/architecture.md names each module in its package's entry (sub-command modules and task
+    modules are covered by their folder's line)."""
+    sections = _layout_sections()
+    unnamed = [str(rel) for rel in (p.relative_to(PACKAGE) for p in sorted(PACKAGE.rglob("*.py")))
+               if len(rel.parts) > 1 and rel.name != "__init__.py" and rel.parent.name not in ("commands", "tasks")
+               and rel.name not in sections.get(rel.parts[0], "")]
+    assert not unnamed, f"docs/architecture.md's layout does not name {unnamed} in their package's entry"
