@@ -5,8 +5,8 @@ encoder the ``cpu`` preset trains (lerobot's ``DiffusionRgbEncoder``: ResNet-18 
 spatial-softmax keypoints, the preset's crop) the question directly: regress every object's
 world-frame (x, y) from the first front-camera frame, with a linear head, by plain supervised
 training. Training images: ``--train`` configurations drawn over the task's workspace (seeds
-from ``--seed``, as the workspace baselines are); test images: the task's 32 held-out
-evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
+``TRAIN_SEED_BASE + 10000 * --seed + i``, disjoint from the evaluation seeds; not the baseline
+demos' own draws); test images: the task's 32 held-out evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
 the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
 object in cm (median, 90th percentile), against the error of always answering the training
 mean (the same run), and the seconds the training took. Objects that look alike (the same
@@ -157,8 +157,8 @@ def main() -> None:
     y, y_test = targets(task, train, args.order_look_alikes), targets(task, test, args.order_look_alikes)
     names = [o.name for o in task.objects]
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
-    rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test), "steps": args.steps, "batch": args.batch,
-            "seed": args.seed, "threads": args.threads, "objects": names,
+    rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test),
+            "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
