@@ -79,6 +79,32 @@ class PlacementRegion:
         return bool(self.x[0] - slack <= xy[0] <= self.x[1] + slack and self.y[0] - slack <= xy[1] <= self.y[1] + slack)
 
 
+AXES = ("x", "y")
+
+
+@dataclass(frozen=True)
+class OrderRule:
+    """Two objects whose order along a world axis every edit keeps: at the first frame the
+    centre of ``first``'s points lies at a smaller ``axis`` coordinate (``x`` or ``y``, world
+    frame) than ``second``'s. For objects that look alike: a demo that moves "the left one"
+    must still show the same one on the left, or the image no longer says which one moves."""
+
+    first: str
+    second: str
+    axis: str = "y"
+
+    def __post_init__(self) -> None:
+        if self.axis not in AXES:
+            raise ValueError(f"axis must be one of {AXES}, got {self.axis!r}")
+        if self.first == self.second:
+            raise ValueError(f"first and second are the same object, {self.first!r}")
+
+    def holds(self, first_xy: np.ndarray, second_xy: np.ndarray) -> bool:
+        """Whether the world points ``first_xy (2,)`` and ``second_xy (2,)`` are in order."""
+        i = AXES.index(self.axis)
+        return bool(first_xy[i] < second_xy[i])
+
+
 @dataclass(frozen=True)
 class SamplingConfig:
     """Attributes:
@@ -95,9 +121,11 @@ class SamplingConfig:
             that object's x / y range; see ``PlacementRegion``). A group of objects that move
             together is placed by its first object's region; every object with a region must
             end inside it (else ``out_of_region``).
+        order: pairs of objects whose order along a world axis every edit keeps at the first
+            frame (see ``OrderRule``; else ``out_of_order``).
         placement_tries: placements drawn inside the sampler per candidate until one passes the
-            static tests (overlap, off_table, out_of_region, out_of_view); these draws cost no
-            candidate, only their rejections are counted.
+            static tests (out_of_region, out_of_order, overlap, off_table, out_of_view); these
+            draws cost no candidate, only their rejections are counted.
     """
 
     objects: dict[str, TransformRange] = field(default_factory=lambda: {"default": TransformRange()})
@@ -108,6 +136,7 @@ class SamplingConfig:
     min_in_view: float = 0.95
     table: tuple[float, float, float, float] | None = None
     regions: dict[str, PlacementRegion] = field(default_factory=dict)
+    order: tuple[OrderRule, ...] = ()
     placement_tries: int = 100
 
     def __post_init__(self) -> None:

@@ -2,9 +2,10 @@
 
 One candidate draws a rigid transform per transform group (``binding.bind``), a robot start
 configuration and a camera. The static scene (the first frame and after every release) is
-tested inside the sampler, so a crowded table costs draws, not candidates: footprints overlap
-(``overlap``), an object leaves the table (``off_table``), its placement region
-(``out_of_region``) or the view (``out_of_view``). A candidate is then tested along its
+tested inside the sampler, so a crowded table costs draws, not candidates: an object leaves
+its placement region (``out_of_region``), two objects break their order rule
+(``out_of_order``), footprints overlap (``overlap``), an object leaves the table
+(``off_table``) or the view (``out_of_view``). A candidate is then tested along its
 assembled trajectory: IK fails at some frame (``unreachable``), a joint moves more than the
 bound between frames (``joint_jump``; a regenerated motion is first slowed down by the excess
 and solved again), the arm or the object it carries comes within the margin of another object
@@ -115,6 +116,11 @@ class Planner:
         for name in self.config.sampling.regions:
             if name not in names:
                 raise InputError(f"no object named {name!r} (have {sorted(names)})", f"editing.sampling.regions.{name}")
+        for i, rule in enumerate(self.config.sampling.order):
+            for key in ("first", "second"):
+                if getattr(rule, key) not in names:
+                    raise InputError(f"no object named {getattr(rule, key)!r} (have {sorted(names)})",
+                                     f"editing.sampling.order[{i}].{key}")
 
     def _group(self, root: str, members: tuple[str, ...]) -> Group:
         sampling, src = self.config.sampling, self.source
@@ -198,10 +204,14 @@ class Planner:
         """The first static test ``c`` fails (see the module), or None."""
         s = self.config.sampling
         skills, initial = self.transforms(c)
-        for k in self.ids:
-            region = s.regions.get(self.source.name(k))
-            if region is not None and not region.contains(transform_points(initial[k], self.source.pivots[k][None])[0]):
-                return Rejection("out_of_region", self.source.name(k))
+        centres = {self.source.name(k): transform_points(initial[k], self.source.pivots[k][None])[0] for k in self.ids}
+        for name, centre in centres.items():
+            region = s.regions.get(name)
+            if region is not None and not region.contains(centre):
+                return Rejection("out_of_region", name)
+        for rule in s.order:
+            if not rule.holds(centres[rule.first], centres[rule.second]):
+                return Rejection("out_of_order", f"{rule.first} not below {rule.second} in world {rule.axis}")
         for f, X in self.static_configurations(skills, initial).items():
             pairs, off, view = self._static_state(f, X, c.camera)
             src_pairs, src_off, src_view = self._source_state[f]
