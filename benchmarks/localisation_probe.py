@@ -61,13 +61,9 @@ def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes
     """Every object's world-frame (x, y) in metres, ``(N, 2 * objects)``, in the task's object order.
     ``order_look_alikes``: within each look-alike pair, the first slot holds the one at the smaller y
     (a label the image can give)."""
-    pairs = look_alikes(task) if order_look_alikes else []
     rows = []
     for poses in configurations:
-        poses = dict(poses)
-        for a, b in pairs:
-            if poses[a][1, 3] > poses[b][1, 3]:
-                poses[a], poses[b] = poses[b], poses[a]
+        poses = task.by_position(poses) if order_look_alikes else poses
         rows.append([v for o in task.objects for v in poses[o.name][:2, 3]])
     return np.array(rows)
 
@@ -125,12 +121,6 @@ def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return 100.0 * np.linalg.norm(d, axis=-1)
 
 
-def look_alikes(task) -> list[tuple[str, str]]:
-    """Pairs of objects with the same geoms (shape and colour): the image cannot tell them apart."""
-    objs = [o for o in task.objects if o.cloth is None]
-    return [(a.name, b.name) for i, a in enumerate(objs) for b in objs[i + 1:] if a.geoms == b.geoms]
-
-
 def swapped_share(pair: tuple[str, str], configurations: list[dict[str, np.ndarray]]) -> float:
     """The share of configurations where the pair's first object lies at the larger world y."""
     return float(np.mean([poses[pair[0]][1, 3] > poses[pair[1]][1, 3] for poses in configurations]))
@@ -165,7 +155,7 @@ def main() -> None:
           f"{args.steps} steps at batch {args.batch}, {args.threads} thread(s)")
     print(f"always the training mean: median {np.median(baseline):.1f} cm, p90 {np.percentile(baseline, 90):.1f} cm")
     rows["look_alikes"] = []
-    for pair in look_alikes(task):  # their labels are not in the image: the head can only learn their mean
+    for pair in task.look_alikes():  # their labels are not in the image: the head can only learn their mean
         rows["look_alikes"].append({"pair": list(pair), "first_at_larger_y": {
             "train": swapped_share(pair, train), "test": swapped_share(pair, test)}})
         print(f"{pair[0]} and {pair[1]} look alike; {pair[0]} lies at the larger y in "

@@ -2,6 +2,7 @@
 demo with every object's placement region set to the task's workspace, and print the share of
 the 32 held-out configurations whose every object pose lies inside the (x, y, yaw) range the
 planned placements span (the placements a `1+aug` cell's augmented demos start from).
+Look-alike objects are matched by position (``sim.coverage``).
 
     .venv/bin/python benchmarks/placement_coverage.py [--num 200] [--tasks pot_food,...] [--size 96x96] [--seed 0]
         [--json coverage.json]
@@ -26,6 +27,7 @@ from r2rdreamer.sim.coverage import coverage, covered_ranges
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.record import record_demos
 from r2rdreamer.sim.tasks import TASKS, make_task
+from r2rdreamer.sim.tasks.base import by_position
 from r2rdreamer.sim.workspace import workspace_config
 from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
@@ -41,10 +43,11 @@ def run_task(name: str, num: int, size: tuple[int, int], seed: int) -> dict:
     scene = SourceScene(ep, robot_model(ep.robot.description)).prepare(stride=4)
     plans, _ = plan_source(scene, config, seed, 0, num)
     placements = [p.initial_object_poses(poses) for p in plans if not isinstance(p, PlanFailure)]
-    evaluation = task.evaluation_set()
-    ranges = covered_ranges(placements)
-    return {"task": name, "plans": len(placements), "requested": num,
-            "coverage": {str(n): coverage(evaluation, placements[:n]) for n in (50, 100, 200, num) if n <= len(placements)},
+    evaluation, groups = task.evaluation_set(), task.look_alikes()
+    ranges = covered_ranges(by_position(p, groups) for p in placements)
+    return {"task": name, "plans": len(placements), "requested": num, "look_alikes": [list(g) for g in groups],
+            "coverage": {str(n): coverage(evaluation, placements[:n], look_alikes=groups)
+                         for n in (50, 100, 200, num) if n <= len(placements)},
             "ranges": {k: {"low": lo.round(4).tolist(), "high": hi.round(4).tolist(), "yaw_centre": round(c, 4)}
                        for k, (lo, hi, c) in ranges.items()},
             "seconds": round(time.perf_counter() - t0, 1)}

@@ -121,19 +121,22 @@ def subset(src: Path, dst: Path, count: int, extra: list[Path] = ()) -> Path:
 
 def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
     """A run config whose every object's placement region is the task's workspace, for the
-    source dataset's first episode (its recorded object poses turn the yaw ranges relative)."""
+    source dataset's first episode (its recorded object poses turn the yaw ranges relative),
+    with its look-alike objects kept in their source order (``sim.workspace.workspace_config``)."""
     import numpy as np
     import yaml
 
     from r2rdreamer.core.mapping import to_mapping
     from r2rdreamer.io import open_dataset
     from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.workspace import workspace_regions
+    from r2rdreamer.editing.config import EditConfig
+    from r2rdreamer.sim.workspace import workspace_config
 
     block = open_dataset(source).episode(0).provenance.extra["sim"]
     poses = {k: np.asarray(v) for k, v in block["initial_object_poses"].items()}
-    regions = to_mapping(workspace_regions(make_task(task_name), poses))
-    path.write_text(yaml.safe_dump({"editing": {"sampling": {"regions": regions}}}))
+    sampling = workspace_config(EditConfig(), make_task(task_name), poses).sampling
+    block = {"regions": to_mapping(sampling.regions), "order": to_mapping(sampling.order)}
+    path.write_text(yaml.safe_dump({"editing": {"sampling": block}}))
     return path
 
 
@@ -157,7 +160,8 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
              str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
         placements = dataset_placements(aug / "dataset")
         extra = {"num": args.num, "augmented": len(placements),
-                 "coverage": round(coverage(make_task(task).evaluation_set(), placements), 4),
+                 "coverage": round(coverage(make_task(task).evaluation_set(), placements,
+                                           look_alikes=make_task(task).look_alikes()), 4),
                  "placement_map": str(next((aug / "previews").glob("placements_*.png"), ""))}
         return subset(source, data / f"{task}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
     workspace = data / f"{task}_workspace30"

@@ -13,7 +13,7 @@ FRAMES = 12
 TASK_STAGES = {
     "pot_food": ["onion in the pot", "pot on the stove"],
     "hang_cup": ["cup_a on a hook", "cup_b on a hook"],
-    "build_bridge": ["white_box_a beside white_box_b", "black_box on both white boxes"],
+    "build_bridge": ["a white box beside the other", "black_box on both white boxes"],
     "cover_object": ["cloth reaches the box top", "cloth covers the box"],
 }
 

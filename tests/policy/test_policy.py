@@ -41,7 +41,7 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
         assert set(report[key]) == objects
         assert report[key] == {o: sum(o in t[key] for t in report["per_trial"]) for o in objects}
     # the task's sub-goals, in its order: in how many trials each held at some check
-    assert list(report["stages"]) == ["white_box_a beside white_box_b", "black_box on both white boxes"]
+    assert list(report["stages"]) == ["a white box beside the other", "black_box on both white boxes"]
     assert report["stages"] == {s: sum(s in t["stages"] for t in report["per_trial"]) for s in report["stages"]}
     assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
     # seeded: evaluating again gives the same report

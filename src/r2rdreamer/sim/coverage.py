@@ -5,14 +5,21 @@ simulator provenance of a recorded or augmented demo holds them). Per object, th
 placements span a box in ``(x, y, yaw)``; an evaluation configuration is covered when every
 object's pose lies inside its box. Yaw is compared on the circle: angles are taken relative to
 the placements' circular mean, in ``(-pi, pi]``. World frame, metres, radians.
+
+Objects that look alike (``Task.look_alikes``) are interchangeable: given their groups, both
+the placements and the evaluation configurations name them by world y first
+(``sim.tasks.base.by_position``), so a configuration with the two look-alikes swapped is as
+covered as the one the placements show.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from r2rdreamer.sim.tasks.base import by_position
 
 Placement = Mapping[str, np.ndarray]
 
@@ -43,12 +50,14 @@ def covered_ranges(placements: Iterable[Placement]) -> dict[str, tuple[np.ndarra
     return out
 
 
-def coverage(evaluation: Iterable[Placement], placements: Iterable[Placement], yaw_tol: float = 1e-6) -> float:
+def coverage(evaluation: Iterable[Placement], placements: Iterable[Placement], yaw_tol: float = 1e-6,
+             look_alikes: Iterable[Sequence[str]] = ()) -> float:
     """Share of the ``evaluation`` configurations whose every object pose lies inside the
     ``(x, y, yaw)`` box the ``placements`` span for it (an object no placement has is not
-    covered)."""
-    ranges = covered_ranges(placements)
-    configs = list(evaluation)
+    covered). ``look_alikes``: groups of interchangeable objects, matched by position."""
+    groups = [tuple(g) for g in look_alikes]
+    ranges = covered_ranges(by_position(p, groups) for p in placements)
+    configs = [by_position(c, groups) for c in evaluation]
     inside = 0
     for config in configs:
         ok = True

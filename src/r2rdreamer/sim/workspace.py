@@ -6,6 +6,10 @@ evaluation places it), grown by a small margin: its x / y box bounds where the o
 lands, and its yaw range, absolute in the simulator, is turned into the range of turns
 relative to the object's pose in the source demo (a point cloud has no absolute heading).
 Metres, radians.
+
+Objects that look alike (``Task.look_alikes``) keep the order along world y they have in the
+source demo (``look_alike_order``): the source's motion moves a particular one of them, and
+only their positions tell the policy which.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import dataclasses
 
 import numpy as np
 
-from r2rdreamer.editing.config import EditConfig, PlacementRegion
+from r2rdreamer.editing.config import EditConfig, OrderRule, PlacementRegion
 from r2rdreamer.sim.tasks.base import Task, yaw_of
 
 
@@ -39,7 +43,19 @@ def workspace_regions(task: Task, source_poses: dict[str, np.ndarray], margin: f
     return out
 
 
+def look_alike_order(task: Task, source_poses: dict[str, np.ndarray]) -> tuple[OrderRule, ...]:
+    """For each look-alike group, rules that keep its members in the order along world y that
+    ``source_poses`` (``{name: T_world_obj}``) gives them (neighbours in that order)."""
+    rules = []
+    for names in task.look_alikes():
+        ranked = sorted(names, key=lambda n: float(source_poses[n][1, 3]))
+        rules += [OrderRule(a, b, "y") for a, b in zip(ranked, ranked[1:])]
+    return tuple(rules)
+
+
 def workspace_config(config: EditConfig, task: Task, source_poses: dict[str, np.ndarray]) -> EditConfig:
-    """``config`` with the task's workspace as every object's placement region."""
-    sampling = dataclasses.replace(config.sampling, regions=workspace_regions(task, source_poses))
+    """``config`` with the task's workspace as every object's placement region, and its
+    look-alike objects kept in their source order (``look_alike_order``)."""
+    sampling = dataclasses.replace(config.sampling, regions=workspace_regions(task, source_poses),
+                                   order=look_alike_order(task, source_poses))
     return dataclasses.replace(config, sampling=sampling)

@@ -7,6 +7,7 @@ centre, z up); a resting object stands on the table plane z = 0 at ``resting_z``
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,6 +74,17 @@ def pose(x: float, y: float, z: float, yaw: float) -> np.ndarray:
     return T
 
 
+def by_position(poses: Mapping[str, np.ndarray], groups: Iterable[Sequence[str]]) -> dict[str, np.ndarray]:
+    """``poses`` (``{name: T_world_obj (4, 4)}``) with each group's names given out by world y:
+    the group's first name gets the pose at the smallest y, and so on (the labels an image can
+    give look-alike objects). Names in no group keep their poses."""
+    out = dict(poses)
+    for names in groups:
+        ranked = sorted((poses[n] for n in names), key=lambda T: float(T[1, 3]))
+        out.update(zip(names, ranked))
+    return out
+
+
 def yaw_of(T: np.ndarray) -> float:
     return float(np.arctan2(T[1, 0], T[0, 0]))
 
@@ -127,6 +139,20 @@ class Task(ABC):
     def valid(self, poses: dict[str, np.ndarray]) -> bool:
         """Task-specific placement constraints (override)."""
         return True
+
+    def look_alikes(self) -> list[tuple[str, ...]]:
+        """Groups of two or more objects with the same geoms (shape, size and colour), in the
+        task's object order: an image cannot tell them apart, so a task must not depend on
+        which of them is which (cloths are not compared)."""
+        groups: dict[tuple[Geom, ...], list[str]] = {}
+        for obj in self.objects:
+            if obj.cloth is None:
+                groups.setdefault(obj.geoms, []).append(obj.name)
+        return [tuple(names) for names in groups.values() if len(names) > 1]
+
+    def by_position(self, poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``poses`` with the look-alikes' names given out by world y (``by_position``)."""
+        return by_position(poses, self.look_alikes())
 
     def evaluation_set(self) -> list[dict[str, np.ndarray]]:
         """The 32 held-out configurations (fixed seeds; outside every object's source region)."""

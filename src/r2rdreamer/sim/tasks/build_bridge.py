@@ -1,4 +1,9 @@
-"""``build_bridge``: two white boxes set at a spacing, then a black plank across them."""
+"""``build_bridge``: two white boxes set at a spacing, then a black plank across them.
+
+The two white boxes look alike (``Task.look_alikes``), so nothing here depends on which is
+``white_box_a``: the expert moves the one at the smaller world y to the -y side of the other,
+and the stage and success checks accept either box beside the other.
+"""
 
 from __future__ import annotations
 
@@ -36,12 +41,16 @@ class BuildBridge(Task):
     objects: tuple[SimObject, ...] = field(default_factory=_objects)
 
     def valid(self, poses: dict[str, np.ndarray]) -> bool:
-        """The spot next to white box b where box a goes must be on the table and free."""
+        """The spot beside the white box at the larger y, where the other one goes, must be on
+        the table and free."""
+        poses = self.by_position(poses)
         target = _pillar_target(poses["white_box_b"])
         return WORKSPACE.contains(target[:2, 3]) and all(
             np.linalg.norm(poses[n][:2, 3] - target[:2, 3]) > 0.09 for n in ("white_box_a", "black_box"))
 
     def expert(self, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> list[Waypoint]:
+        """Carry the white box at the smaller y to the other's -y side, then lay the plank across."""
+        poses = self.by_position(poses)
         a, b, plank = poses["white_box_a"], poses["white_box_b"], poses["black_box"]
         a_target = _pillar_target(b)
         grasp_a = top_down(a[:3, 3], wrap_yaw(yaw_of(a), np.pi / 2))
@@ -65,16 +74,16 @@ class BuildBridge(Task):
         return True, "bridge built"
 
     def stages(self, state: SimState) -> dict[str, bool]:
-        a_target = _pillar_target(state.pose("white_box_b"))
-        placed = np.linalg.norm(state.pose("white_box_a")[:2, 3] - a_target[:2, 3]) < PILLAR_TOL
+        a, b = state.pose("white_box_a"), state.pose("white_box_b")
+        placed = any(np.linalg.norm(x[:2, 3] - _pillar_target(y)[:2, 3]) < PILLAR_TOL for x, y in ((a, b), (b, a)))
         upright = state.upright("white_box_a") and state.upright("white_box_b")
         on_both = state.touching("black_box", "white_box_a") and state.touching("black_box", "white_box_b")
-        return {"white_box_a beside white_box_b": bool(placed and upright),
+        return {"a white box beside the other": bool(placed and upright),
                 "black_box on both white boxes": bool(on_both and not state.touching("black_box", "table"))}
 
 
 def _pillar_target(T_world_b: np.ndarray) -> np.ndarray:
-    """Where white box a goes: SPACING along white box b's -y axis, same yaw."""
+    """Where the moved white box goes: SPACING along the other's (``T_world_b``) -y axis, same yaw."""
     T = T_world_b.copy()
     T[:3, 3] = T_world_b[:3, 3] - SPACING * T_world_b[:3, 1]
     return T
