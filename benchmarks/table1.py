@@ -23,8 +23,11 @@ source configuration succeeds at least 8 times; L2, the `30` cell succeeds on at
 the held-out configurations. For the `1+aug` cells, the coverage: the share of held-out
 configurations whose every object pose lies inside the range the augmented placements span.
 
-Each finished cell writes a summary to `--cells` (default `docs/results/cells/`, committed);
-a cell with a summary is skipped, and the table and plots are rebuilt from the summaries alone.
+Each finished cell writes a summary to `--cells-dir` (default `docs/results/cells/`,
+committed); a cell with a summary is skipped, and the table and plots are rebuilt from the
+summaries alone. A summary records its task's revision (`Task.revision`); one recorded under an
+earlier revision (the task's expert or evaluation set has changed since) is left out of the
+table, said so, and run again.
 Datasets and checkpoints stay under `--out`.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
@@ -200,6 +203,7 @@ def apply_variant(args) -> None:
 
 def run_cell(task: str, cell: str, root: Path, args):
     from r2rdreamer.policy.cells import CellSummary
+    from r2rdreamer.sim.tasks import make_task
 
     log: list[str] = []
     t0 = time.perf_counter()
@@ -228,7 +232,8 @@ def run_cell(task: str, cell: str, root: Path, args):
                                  train_seconds=round(train_s, 1), commands=tuple(log),
                                  seeds={"source": args.seed, "augment": args.seed, "policy": args.seed, "eval": 0},
                                  finished=time.strftime("%Y-%m-%d %H:%M"),
-                                 extra={**extra, "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
+                                 extra={**extra, "task_revision": make_task(task).revision,
+                                        "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
 
@@ -325,8 +330,8 @@ def plot(cells: dict, task: str, path: Path) -> None:
 
 
 def main() -> None:
-    from r2rdreamer.policy.cells import read_cells
-    from r2rdreamer.sim.tasks import TASKS
+    from r2rdreamer.policy.cells import current_cells, read_cells
+    from r2rdreamer.sim.tasks import TASKS, make_task
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="datasets and policy runs (not committed)")
@@ -358,7 +363,9 @@ def main() -> None:
             raise SystemExit(f"unknown cell {c!r} ({', '.join(CELLS)})")
         if c == "1+aug-wan" and args.wan_checkpoint is None:
             raise SystemExit("the 1+aug-wan cell needs --wan-checkpoint")
-    done = read_cells(args.cells_dir)
+    done, stale = current_cells(read_cells(args.cells_dir), lambda task: make_task(task).revision)
+    for line in stale:
+        print(line, flush=True)
     for task in [] if args.table_only else tasks:
         for cell in wanted:
             if (task, cell) in done:

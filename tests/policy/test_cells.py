@@ -1,11 +1,12 @@
-"""Committed cell summaries: a round trip, and damaged ones refused naming the file and field."""
+"""Committed cell summaries: a round trip, damaged ones refused naming the file and field, and
+those of an earlier task revision left out."""
 
 import json
 
 import pytest
 
 from r2rdreamer.core.errors import InputError
-from r2rdreamer.policy.cells import CellSummary, read_cells
+from r2rdreamer.policy.cells import CellSummary, current_cells, read_cells
 
 
 def _summary(**kw) -> CellSummary:
@@ -46,3 +47,13 @@ def test_a_damaged_cell_summary_names_its_file_and_field(tmp_path):
     path.write_text("{")
     with pytest.raises(InputError, match="cannot read a cell summary"):
         CellSummary.read(path)
+
+
+def test_a_cell_of_an_earlier_task_revision_is_left_out_and_said_so():
+    old = _summary()  # recorded before revisions: revision 1
+    new = _summary(extra={"coverage": 0.94, "task_revision": 2})
+    cells = {("pot_food", "1+aug"): old}
+    assert current_cells(cells, lambda task: 1) == (cells, [])
+    keep, stale = current_cells(cells, lambda task: 2)
+    assert keep == {} and stale == ["pot_food 1+aug: left out, recorded under task revision 1 (now 2); run it again"]
+    assert current_cells({("pot_food", "1+aug"): new}, lambda task: 2)[0] == {("pot_food", "1+aug"): new}

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -99,3 +100,18 @@ def read_cells(folder: Path) -> dict[tuple[str, str], CellSummary]:
         s = CellSummary.read(path)
         out[s.task, s.cell] = s
     return out
+
+
+def current_cells(cells: dict[tuple[str, str], CellSummary], revision: Callable[[str], int]
+                  ) -> tuple[dict[tuple[str, str], CellSummary], list[str]]:
+    """The summaries recorded under their task's current revision (``revision(task)``; a
+    summary without ``extra["task_revision"]`` is revision 1), and one line for each left out:
+    a task whose expert or evaluation set has changed since makes its old cells another protocol."""
+    keep, stale = {}, []
+    for (task, cell), s in cells.items():
+        have, now = int(s.extra.get("task_revision", 1)), int(revision(task))
+        if have == now:
+            keep[task, cell] = s
+        else:
+            stale.append(f"{task} {cell}: left out, recorded under task revision {have} (now {now}); run it again")
+    return keep, stale

@@ -98,6 +98,9 @@ class Task(ABC):
     objects: tuple[SimObject, ...] = field(default_factory=tuple)
     fps: float = 10.0
     settle_s: float = 0.3  # objects (and cloth) settle this long before the first frame
+    # raised whenever the expert, the placement checks or the evaluation set change, so a result
+    # recorded under an earlier definition is told apart (policy cells record it)
+    revision: int = 1
 
     def object(self, name: str) -> SimObject:
         return next(o for o in self.objects if o.name == name)

@@ -39,6 +39,7 @@ class BuildBridge(Task):
     name: str = "build_bridge"
     instruction: str = "place the two white boxes apart and put the black box across them"
     objects: tuple[SimObject, ...] = field(default_factory=_objects)
+    revision: int = 2  # 2: the white boxes are named by position (the expert always carried white_box_a before)
 
     def valid(self, poses: dict[str, np.ndarray]) -> bool:
         """The spot beside the white box at the larger y, where the other one goes, must be on
