@@ -81,3 +81,16 @@ def test_the_bridge_stage_accepts_either_white_box_beside_the_other(moved):
     assert task.stages(_State(still))["a white box beside the other"]
     apart = dict(still, **{moved: pose(0.4, -0.25, 0.03, 0)})
     assert not task.stages(_State(apart))["a white box beside the other"]
+
+
+def test_sim_tasks_names_the_look_alikes_and_the_revision(capsys):
+    import json
+
+    from r2rdreamer.cli import main
+
+    assert main(["sim", "tasks", "--json"]) == 0
+    rows = {t["task"]: t for t in json.loads(capsys.readouterr().out)}
+    assert rows["build_bridge"]["look_alikes"] == [["white_box_a", "white_box_b"]]
+    assert rows["build_bridge"]["revision"] == 2 and rows["pot_food"]["revision"] == 1
+    assert main(["sim", "tasks"]) == 0
+    assert "look alike (named by world y, the smaller first): white_box_a, white_box_b" in capsys.readouterr().out

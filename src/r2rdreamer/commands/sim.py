@@ -174,7 +174,8 @@ def run_tasks(args: argparse.Namespace) -> int:
         task = cls()
         evaluation = task.evaluation_set()
         out.append({
-            "task": name, "instruction": task.instruction, "fps": task.fps,
+            "task": name, "instruction": task.instruction, "fps": task.fps, "revision": task.revision,
+            "look_alikes": [list(g) for g in task.look_alikes()],
             "objects": [{"name": o.name, "label": o.label, "fixture": o.fixture,
                          "source_region": {"x": o.source.x, "y": o.source.y, "yaw": o.source.yaw},
                          "workspace": {"x": o.workspace.x, "y": o.workspace.y, "yaw": o.workspace.yaw}}
@@ -191,6 +192,8 @@ def run_tasks(args: argparse.Namespace) -> int:
             r = o["source_region"]
             kind = "fixture" if o["fixture"] else "object"
             print(f"  {o['label']} {o['name']:<12} {kind:<8} source x {r['x']} y {r['y']} yaw {tuple(round(v, 2) for v in r['yaw'])}")
+        for group in t["look_alikes"]:
+            print(f"  look alike (named by world y, the smaller first): {', '.join(group)}")
     return 0
 
 
