@@ -19,8 +19,8 @@ _HINTS = {
     "overlap": "widen those objects' editing.sampling.objects (or regions) ranges, or lower editing.sampling.clearance",
     "off_table": "keep the placements on the table: narrow editing.sampling.objects x / y, or set editing.sampling.table",
     "out_of_region": "the object's group is placed by another object's region: give both regions that fit together",
-    "out_of_order": "the regions leave little room for that editing.sampling.order rule: give the two objects "
-                    "regions that lie in that order",
+    "out_of_order": "redrawn inside the sampler, so costly only when plans fail: then give the two objects of "
+                    "that editing.sampling.order rule regions that lie in its order",
     "out_of_view": "narrow the placements or editing.variation.camera_*, or lower editing.sampling.min_in_view",
     "unreachable": "narrow that object's editing.sampling.objects / regions x, y or yaw towards the source pose",
     "joint_jump": "a moved skill keeps its source timing: narrow that object's yaw range, or raise "
