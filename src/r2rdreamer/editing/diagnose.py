@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 from r2rdreamer.editing.segments import GRASP, PLACE, Segment
 
-REASONS = ("overlap", "off_table", "out_of_region", "out_of_order", "out_of_view", "unreachable", "joint_jump", "collision")
+REASONS = ("overlap", "off_table", "out_of_region", "out_of_order", "out_of_view", "unreachable", "joint_jump",
+           "collision")
 
 _HINTS = {
     "overlap": "widen those objects' editing.sampling.objects (or regions) ranges, or lower editing.sampling.clearance",
