@@ -83,6 +83,8 @@ def _plan_all(args: argparse.Namespace, config, reader, draw) -> int:
             source = EditSource.from_scene(scene, config)
             plans = draw(source, scene.robot, index)
         print(f"episode {ep.episode_id} ({ep.num_frames} frames)\n{format_table(list(source.segments), ep.object_names)}")
+        for line in source.order_warnings(config.sampling):
+            print(f"  warning: {line}")
         for p in plans:
             rejections.update(p.rejections)
             details.update(p.details)

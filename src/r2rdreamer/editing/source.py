@@ -8,12 +8,13 @@ the video again. Frames are source frame indices; poses ``T_world_ee (4, 4)``; m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from r2rdreamer.core.actions import ActionSpec
-from r2rdreamer.editing.config import EditConfig
+from r2rdreamer.editing.config import EditConfig, SamplingConfig
+from r2rdreamer.editing.lookalike import ObjectLook, object_look, order_warnings
 from r2rdreamer.editing.segments import Segment, held_per_frame, manual_segments, parse_segments
 from r2rdreamer.core.episode import Episode, RobotDescription
 from r2rdreamer.core.errors import InputError
@@ -42,6 +43,7 @@ class EditSource:
         table: ``(x_min, x_max, y_min, y_max)`` of the support surface at height ``table_z``, as
             estimated from the environment points (``editing.sampling.table`` overrides it).
         camera: the source camera (frame 0).
+        looks: object id -> its colour and size at frame 0 (``editing.lookalike``).
     """
 
     episode_id: str
@@ -62,6 +64,7 @@ class EditSource:
     camera: TargetCamera
     robot: RobotDescription
     action_spec: ActionSpec
+    looks: dict[int, ObjectLook] = field(default_factory=dict)
 
     @property
     def num_frames(self) -> int:
@@ -69,6 +72,14 @@ class EditSource:
 
     def name(self, k: int) -> str:
         return self.object_names.get(k, f"object {k}")
+
+    def order_warnings(self, sampling: SamplingConfig) -> list[str]:
+        """A line per pair of look-alike objects the demo moves one of and no order rule of
+        ``sampling`` names (``editing.lookalike.order_warnings``)."""
+        moved = sorted({s.object for s in self.segments if s.is_skill and s.object is not None})
+        ordered = {frozenset((r.first, r.second)) for r in sampling.order}
+        names = {k: self.name(k) for k in self.looks}
+        return order_warnings(self.looks, names, self.pivots, moved, ordered)
 
     def key_frame_at_or_before(self, t: int) -> int:
         return max(f for f in self.points if f <= t)
@@ -82,10 +93,14 @@ class EditSource:
         n = ep.num_frames
         grip_state = np.asarray(ep.robot.gripper if ep.robot.gripper is not None else gripper_action, dtype=np.float64)
         cache: dict[int, dict[int, np.ndarray]] = {}
+        looks: dict[int, ObjectLook] = {}
 
         def object_points(t: int) -> dict[int, np.ndarray]:
             if t not in cache:
-                cache[t] = {k: _thin(p.points) for k, p in scene.objects(t).items() if len(p)}
+                lifted = {k: p for k, p in scene.objects(t).items() if len(p)}
+                cache[t] = {k: _thin(p.points) for k, p in lifted.items()}
+                if t == 0:
+                    looks.update({k: object_look(p.points, p.colors) for k, p in lifted.items()})
             return cache[t]
 
         if config.segments is not None:
@@ -112,7 +127,7 @@ class EditSource:
         return cls(ep.episode_id, float(ep.fps), dict(ep.object_names), states, commands, grip_state, gripper_action,
                    np.asarray(ep.robot.joint_positions, dtype=np.float64), tuple(segments),
                    keys, held_points, deformable, pivots, table, table_z, camera, ep.robot.description,
-                   ep.action_spec)
+                   ep.action_spec, looks)
 
 
 def _thin(points: np.ndarray) -> np.ndarray:
