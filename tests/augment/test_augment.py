@@ -29,6 +29,13 @@ def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim
     report = json.loads((run / "augment_report.json").read_text())
     assert report["requested"] == report["produced"] == 2 and report["attempts"] >= 2
     assert set(report["seconds"]) >= {"lift", "parse", "plan", "project", "complete", "write"}
+    # the default config moves one of build_bridge's look-alike white boxes with no order rule
+    assert [w for w in report["warnings"] if "look alike" in w] == [
+        f"{source}: episode e: white_box_a and white_box_b look alike (colour and size): an edit that swaps their "
+        "sides shows the other one moving; keep their order with editing.sampling.order: "
+        "[{first: white_box_a, second: white_box_b, axis: y}]"]
+    assert report["per_source"]["e"]["warnings"] == [report["warnings"][-1].split("episode e: ", 1)[1]]
+    assert "<h3>Warnings</h3>" in (run / "report.html").read_text()
     assert (run / "previews" / "e_aug0000.mp4").stat().st_size > 0
     assert not (run / "previews" / "e_aug0001.mp4").exists()  # --previews 1
     assert (run / "previews" / "placements_e.png").is_file()
@@ -95,8 +102,9 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
     args = ["augment", str(source), "--out", str(out), "--num", "1", "--config", str(cfg), "--quiet"]
     for _ in range(2):  # the finished run, asked again, says the same
         assert main(args) == 2
-        err = capsys.readouterr().err.strip()
-        assert "no feasible plan in 2 candidates" in err and len(err.splitlines()) == 1, err
+        *warnings, err = capsys.readouterr().err.strip().splitlines()
+        assert "no feasible plan in 2 candidates" in err, err
+        assert all(w.startswith("warning: ") for w in warnings), warnings  # the error is one line after them
         report = json.loads((out / "augment_report.json").read_text())
         assert report["produced"] == 0 and report["failed_plans"]["e"][0]["attempts"] == 2
         # the reasons per source, with their details and the setting to change

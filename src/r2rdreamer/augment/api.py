@@ -66,6 +66,13 @@ def calibration_warnings(episode, config: RunConfig, where: str, urdf) -> list[s
             f"`r2rdreamer calibrate {where} --out CALIB.yaml` and pass --calibration CALIB.yaml"]
 
 
+def source_warnings(summary: dict[str, Any], src: Path) -> list[str]:
+    """The jobs' warnings about their source episodes (``run_report``'s ``per_source``), a line
+    each, naming the episode: e.g. look-alike objects an edit may swap with no order rule."""
+    return [f"{src}: episode {episode}: {line}" for episode, s in summary["per_source"].items()
+            for line in s.get("warnings", ())]
+
+
 def augment(src: str | Path, out: str | Path, num: int = 10, seed: int = 0, config: RunConfig | None = None,
             completion: str = "classical", workers: int = 1, episodes: Sequence[int] | None = None,
             from_format: str | None = None, calibration: str | Path | None = None, urdf: str | Path | None = None,
@@ -172,6 +179,9 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
 
     if not run.open():
         report = run.finished_report()
+        for note in report.get("warnings", ()):  # the same warnings as when it ran
+            if note not in notes:
+                warn(note)
         check_produced(report, run)
         return result(report, True)
     with ExitStack() as stack:
@@ -180,8 +190,12 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
                                       urdf=str(urdf) if urdf else None, config=config, completion=completion,
                                       seed=seed, run_root=str(out), run_key=run.key)
         results = _run_sources(run, run_source, make_spec, reader, indices, num, config.output.previews, src, progress)
-    report = {**run_report(results, "ray" if ray_address is not None else workers, config.output.format, completion,
-                           config.digest()), "warnings": notes,
+    summary = run_report(results, "ray" if ray_address is not None else workers, config.output.format, completion,
+                         config.digest())
+    sourced = source_warnings(summary, src)
+    for note in sourced:
+        warn(note)
+    report = {**summary, "warnings": notes + sourced,
               # what re-plans an episode (r2rdreamer view): the whole config and how the source was read
               "config_mapping": to_mapping(config),
               "inputs": {"source": str(Path(src).resolve()), "from_format": from_format,

@@ -53,6 +53,9 @@ def _summary(report: dict[str, Any]) -> str:
             ("candidates drawn", report.get("attempts")), ("completion", report.get("completion")),
             ("format", report.get("format")), ("workers", report.get("workers"))]
     out = [_table(rows, ("", "value"))]
+    if report.get("warnings"):
+        out.append("<h3>Warnings</h3><ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in report["warnings"])
+                   + "</ul>")
     if report.get("rejections"):
         out.append("<h3>Rejected candidates</h3>" + _table(sorted(report["rejections"].items()), ("reason", "count")))
     if report.get("advice"):

@@ -65,6 +65,7 @@ class JobResult:
     source: str = ""  # the source episode id (set by the caller)
     details: dict[str, int] = field(default_factory=dict)  # "reason: detail" -> rejected candidates
     node: str = ""  # the machine (host name, or Ray node id) that ran the job
+    warnings: list[str] = field(default_factory=list)  # about the source (e.g. look-alikes with no order rule)
 
     def to_dict(self) -> dict[str, Any]:
         return {**dataclasses.asdict(self), "seconds": dict(self.seconds),
@@ -117,6 +118,7 @@ class SourceJobs:
         self.pivots = {self.source.name(k): p.tolist() for k, p in self.source.pivots.items()}
         self.table = cfg.editing.sampling.table or self.source.table
         self.node = socket.gethostname()
+        self.warnings = self.source.order_warnings(cfg.editing.sampling)
         self._setup_reported = prepared is not None  # a restored source's setup is reported by whoever made it
 
     @property
@@ -139,6 +141,7 @@ class SourceJobs:
         """Complete the result and record it in the run (after the episode's commit: a job
         with a record is done)."""
         result.pivots, result.table, result.node = self.pivots, self.table, self.node
+        result.warnings = list(self.warnings)
         if not self._setup_reported:  # this process's lift / parse time, once
             result.seconds.update(self.times.seconds)
             self._setup_reported = True

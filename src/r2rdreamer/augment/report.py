@@ -34,7 +34,7 @@ def run_report(results: list[JobResult], workers: int | str, fmt: str, completio
         rejections.update(r.rejections)
         details.update(r.details)
         src = per_source.setdefault(r.source, {"requested": 0, "produced": 0, "attempts": 0, "rejections": Counter(),
-                                               "details": Counter()})
+                                               "details": Counter(), "warnings": list(r.warnings)})
         src["requested"] += 1
         src["produced"] += r.episode_id is not None
         src["attempts"] += r.attempts
