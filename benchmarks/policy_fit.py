@@ -8,7 +8,13 @@ and under DDPM with 100 steps. It also feeds the first ``--frames`` frames throu
 ``select_action`` as ``policy eval`` does and reports how far the commanded end-effector
 positions are from the demo's (metres).
 
-    .venv/bin/python benchmarks/policy_fit.py RUN [--frames 40] [--batch 16] [--seed 0]
+With ``--scene-episodes K`` (K >= 2, a dataset of several demos) it also asks whether the
+policy's chunks follow the scene: on the first ``--batch`` frames of episodes 0 and 1..K-1, it
+samples chunks (the same noise) from episode 0's inputs with the other episode's images, and
+with the other episode's state, and compares how much each moves the chunk with how much the
+two demos' own chunks differ, and with how much another noise draw moves it.
+
+    .venv/bin/python benchmarks/policy_fit.py RUN [--frames 40] [--batch 16] [--seed 0] [--scene-episodes 8]
 """
 
 from __future__ import annotations
@@ -22,8 +28,9 @@ import numpy as np
 import torch
 
 
-def sampled_error(policy, pre, batch, scheduler: str | None, steps: int | None, seed: int) -> float:
-    """Mean absolute error of sampled chunks against the demo's (normalised units)."""
+def sample_chunks(policy, pre, batch, seed: int, scheduler: str | None = None, steps: int | None = None):
+    """Sampled action chunks ``(B, n_action_steps, D)`` and the demo's ``(B, n_action_steps, D)``
+    for a training batch, both in the policy's normalised units."""
     from diffusers import DDPMScheduler
     from lerobot.utils.constants import OBS_IMAGES
 
@@ -46,8 +53,40 @@ def sampled_error(policy, pre, batch, scheduler: str | None, steps: int | None, 
     finally:
         diffusion.noise_scheduler, diffusion.num_inference_steps = saved
     start = cfg.n_obs_steps - 1
-    target = b["action"][:, start:start + cfg.n_action_steps]
+    return act, b["action"][:, start:start + cfg.n_action_steps]
+
+
+def sampled_error(policy, pre, batch, scheduler: str | None, steps: int | None, seed: int) -> tuple[float, float]:
+    """Mean absolute error of sampled chunks against the demo's, and the demo's mean absolute
+    value (normalised units)."""
+    act, target = sample_chunks(policy, pre, batch, seed, scheduler, steps)
     return float((act - target).abs().mean()), float(target.abs().mean())
+
+
+def scene_response(policy, pre, data, episodes, frames: int, seed: int) -> dict[str, float]:
+    """How much the sampled chunks on episode 0's first ``frames`` frames move when its images,
+    or its state, come from another episode (the same noise), against how much the two demos'
+    chunks differ and how much a second noise draw moves them; mean |difference| over the
+    episodes 1.. in ``episodes`` (normalised units)."""
+    def first(e: int) -> dict:
+        start = int(data.base.meta.episodes[e]["dataset_from_index"])
+        return torch.utils.data.default_collate([data[start + i] for i in range(frames)])
+
+    image_keys = list(policy.config.image_features)
+    base = first(episodes[0])
+    act0, target0 = sample_chunks(policy, pre, base, seed)
+    noise = float((sample_chunks(policy, pre, base, seed + 1)[0] - act0).abs().mean())
+    rows = []
+    for e in episodes[1:]:
+        other = first(e)
+        images = {**base, **{k: other[k] for k in image_keys}}
+        state = {**base, "observation.state": other["observation.state"]}
+        rows.append({"demo": float((sample_chunks(policy, pre, other, seed)[1] - target0).abs().mean()),
+                     "images": float((sample_chunks(policy, pre, images, seed)[0] - act0).abs().mean()),
+                     "state": float((sample_chunks(policy, pre, state, seed)[0] - act0).abs().mean())})
+    return {"demos_differ": float(np.mean([r["demo"] for r in rows])),
+            "other_images": float(np.mean([r["images"] for r in rows])),
+            "other_state": float(np.mean([r["state"] for r in rows])), "other_noise": noise}
 
 
 def main() -> None:
@@ -65,6 +104,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scene-episodes", type=int, default=0,
+                    help="episodes 0..K-1 for the scene-response check (0: skip it)")
     args = ap.parse_args()
     policy, pre, post, meta = load_run(args.run)
     root = Path(meta["dataset"])
@@ -97,9 +138,18 @@ def main() -> None:
         errors.append(float(np.linalg.norm(T[0][:3, 3] - T_demo[t][:3, 3])))
     print(f"commanded positions on the demo's first {len(errors)} frames (select_action, as policy eval): "
           f"{100 * min(errors):.0f}-{100 * max(errors):.0f} cm from the demo's, median {100 * np.median(errors):.0f} cm")
-    print(json.dumps({"run": str(args.run), "sampled_error": round(own, 3), "sampled_error_ddpm100": round(ddpm, 3),
-                      "target_scale": round(scale, 3), "position_error_m": [round(min(errors), 3),
-                      round(float(np.median(errors)), 3), round(max(errors), 3)]}))
+    row = {"run": str(args.run), "sampled_error": round(own, 3), "sampled_error_ddpm100": round(ddpm, 3),
+           "target_scale": round(scale, 3), "position_error_m": [round(min(errors), 3),
+                                                                  round(float(np.median(errors)), 3), round(max(errors), 3)]}
+    if args.scene_episodes >= 2:
+        episodes = list(range(min(args.scene_episodes, data.base.meta.total_episodes)))
+        response = scene_response(policy, pre, data, episodes, args.batch, args.seed)
+        print(f"scene response on the first {args.batch} frames of episode 0 against episodes 1-{episodes[-1]} "
+              f"(mean |difference|, normalised): the demos' chunks differ by {response['demos_differ']:.3f}; the "
+              f"policy's move by {response['other_images']:.3f} with the other episode's images, "
+              f"{response['other_state']:.3f} with its state, {response['other_noise']:.3f} with other noise")
+        row["scene_response"] = {k: round(v, 4) for k, v in response.items()}
+    print(json.dumps(row))
 
 
 if __name__ == "__main__":
