@@ -100,11 +100,13 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
     cfg.write_text("editing:\n  sampling:\n    attempts: 2\n    objects:\n      default: {x: [1.5, 1.6]}\n")
     out = tmp_path / "none"
     args = ["augment", str(source), "--out", str(out), "--num", "1", "--config", str(cfg), "--quiet"]
+    said = []
     for _ in range(2):  # the finished run, asked again, says the same
         assert main(args) == 2
         *warnings, err = capsys.readouterr().err.strip().splitlines()
         assert "no feasible plan in 2 candidates" in err, err
         assert all(w.startswith("warning: ") for w in warnings), warnings  # the error is one line after them
+        said.append(warnings)
         report = json.loads((out / "augment_report.json").read_text())
         assert report["produced"] == 0 and report["failed_plans"]["e"][0]["attempts"] == 2
         # the reasons per source, with their details and the setting to change
@@ -114,6 +116,8 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
         assert per["advice"] and per["advice"][0].split(":")[0] in per["rejections"]
         assert "commonest: " + report["advice"][0].split(" (")[0] in err
         assert not (out / "dataset").exists() and not (out / ".staging").exists()
+    # the finished run repeats the source's warnings (build_bridge's look-alike boxes, no order rule)
+    assert said[0] == said[1] and any("look alike" in w for w in said[0]), said
 
 
 def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
