@@ -201,6 +201,16 @@ def apply_variant(args) -> None:
         args.preset = settings.get("preset")
 
 
+def at_source_summary(report: dict) -> dict:
+    """What a cell keeps of its rollouts from the first training demo's configuration: the
+    count, each trial's outcome, and where the gripper ended (world metres; rollouts that end
+    far apart from one configuration do not steer by the scene)."""
+    from r2rdreamer.policy.cells import trial_outcomes
+
+    return {"successes": report["successes"], "trials": report["trials"], "outcomes": list(trial_outcomes(report)),
+            "ee_end": [t.get("ee_end") for t in report["per_trial"]]}
+
+
 def run_cell(task: str, cell: str, root: Path, args):
     from r2rdreamer.policy.cells import CellSummary
     from r2rdreamer.sim.tasks import make_task
@@ -224,8 +234,7 @@ def run_cell(task: str, cell: str, root: Path, args):
     # demo); for the others whether the policy fits its own data, which tells under-fitting from not generalising
     cli(log, "policy", "eval", str(run), "--task", task, "--at-source", "--trials", str(L1_TRIALS), "--videos", "1",
         *workers)
-    at = json.loads((run / "eval_source" / "eval.json").read_text())
-    extra["at_source"] = {"successes": at["successes"], "trials": at["trials"]}
+    extra["at_source"] = at_source_summary(json.loads((run / "eval_source" / "eval.json").read_text()))
     report = json.loads((run / "eval" / "eval.json").read_text())
     meta = json.loads((run / "run.json").read_text())
     return CellSummary.from_eval(task, cell, report, meta, seconds=round(time.perf_counter() - t0, 1),

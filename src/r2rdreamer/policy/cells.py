@@ -21,6 +21,11 @@ from r2rdreamer.core.errors import InputError
 TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages")
 
 
+def trial_outcomes(report: dict[str, Any]) -> tuple[dict[str, Any], ...]:
+    """A ``policy eval`` report's per-trial outcomes, only the ``TRIAL_KEYS`` a table needs."""
+    return tuple({k: t.get(k) for k in TRIAL_KEYS} for t in report["per_trial"])
+
+
 @dataclass(frozen=True)
 class CellSummary:
     """Attributes:
@@ -62,7 +67,7 @@ class CellSummary:
     @classmethod
     def from_eval(cls, task: str, cell: str, report: dict[str, Any], run: dict[str, Any], **kwargs: Any) -> "CellSummary":
         """A summary from a ``policy eval`` report and the ``policy train`` run's ``run.json``."""
-        outcomes = tuple({k: t.get(k) for k in TRIAL_KEYS} for t in report["per_trial"])
+        outcomes = trial_outcomes(report)
         return cls(task, cell, len(outcomes), sum(bool(t["success"]) for t in outcomes), outcomes,
                    int(run["steps"]), float(run.get("epochs", 0.0)), float(run.get("final_loss", float("nan"))),
                    device=str(report.get("device", "cpu")), **kwargs)
