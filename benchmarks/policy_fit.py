@@ -52,8 +52,14 @@ def sample_chunks(policy, pre, batch, seed: int, scheduler: str | None = None, s
             act = diffusion.generate_actions(obs)
     finally:
         diffusion.noise_scheduler, diffusion.num_inference_steps = saved
-    start = cfg.n_obs_steps - 1
-    return act, b["action"][:, start:start + cfg.n_action_steps]
+    return act, demo_chunks(policy, b)
+
+
+def demo_chunks(policy, b: dict) -> torch.Tensor:
+    """The demo's chunks ``(B, n_action_steps, D)`` of a preprocessed batch ``b``: the actions
+    the sampled chunk is compared with (normalised units)."""
+    start = policy.config.n_obs_steps - 1
+    return b["action"][:, start:start + policy.config.n_action_steps]
 
 
 def sampled_error(policy, pre, batch, scheduler: str | None, steps: int | None, seed: int) -> tuple[float, float]:
@@ -68,9 +74,14 @@ def scene_response(policy, pre, data, episodes, frames: int, seed: int) -> dict[
     or its state, come from another episode (the same noise), against how much the two demos'
     chunks differ and how much a second noise draw moves them; mean |difference| over the
     episodes 1.. in ``episodes`` (normalised units)."""
+    if len(episodes) < 2:
+        raise ValueError(f"the scene response needs at least 2 episodes, got {len(episodes)}")
+    rows_of = data.base.meta.episodes
+    starts = {e: int(rows_of[e]["dataset_from_index"]) for e in episodes}
+    n = min(frames, *(int(rows_of[e]["dataset_to_index"]) - starts[e] for e in episodes))  # one batch size
+
     def first(e: int) -> dict:
-        start = int(data.base.meta.episodes[e]["dataset_from_index"])
-        return torch.utils.data.default_collate([data[start + i] for i in range(frames)])
+        return torch.utils.data.default_collate([data[i] for i in range(starts[e], starts[e] + n)])
 
     image_keys = list(policy.config.image_features)
     base = first(episodes[0])
@@ -81,7 +92,7 @@ def scene_response(policy, pre, data, episodes, frames: int, seed: int) -> dict[
         other = first(e)
         images = {**base, **{k: other[k] for k in image_keys}}
         state = {**base, "observation.state": other["observation.state"]}
-        rows.append({"demo": float((sample_chunks(policy, pre, other, seed)[1] - target0).abs().mean()),
+        rows.append({"demo": float((demo_chunks(policy, pre(other)) - target0).abs().mean()),
                      "images": float((sample_chunks(policy, pre, images, seed)[0] - act0).abs().mean()),
                      "state": float((sample_chunks(policy, pre, state, seed)[0] - act0).abs().mean())})
     return {"demos_differ": float(np.mean([r["demo"] for r in rows])),
@@ -107,6 +118,8 @@ def main() -> None:
     ap.add_argument("--scene-episodes", type=int, default=0,
                     help="episodes 0..K-1 for the scene-response check (0: skip it)")
     args = ap.parse_args()
+    if args.scene_episodes == 1 or args.scene_episodes < 0:
+        ap.error(f"--scene-episodes is 0 (skip) or 2 or more, not {args.scene_episodes}")
     policy, pre, post, meta = load_run(args.run)
     root = Path(meta["dataset"])
     ep = open_dataset(root).episode(0)
@@ -141,7 +154,9 @@ def main() -> None:
     row = {"run": str(args.run), "sampled_error": round(own, 3), "sampled_error_ddpm100": round(ddpm, 3),
            "target_scale": round(scale, 3), "position_error_m": [round(min(errors), 3),
                                                                   round(float(np.median(errors)), 3), round(max(errors), 3)]}
-    if args.scene_episodes >= 2:
+    if args.scene_episodes:
+        if data.base.meta.total_episodes < 2:
+            ap.error(f"--scene-episodes needs 2 or more episodes; {root} has {data.base.meta.total_episodes}")
         episodes = list(range(min(args.scene_episodes, data.base.meta.total_episodes)))
         response = scene_response(policy, pre, data, episodes, args.batch, args.seed)
         print(f"scene response on the first {args.batch} frames of episode 0 against episodes 1-{episodes[-1]} "
