@@ -66,7 +66,11 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
 
 
 def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):
+    bad_config = tmp_path / "noise.yaml"
+    bad_config.write_text("preset: cpu\nstate_noise: -1\n")
     for argv, message in [
+        (["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--config", str(bad_config)],
+         "noise.yaml: state_noise must be >= 0"),
         (["policy", "train", str(tmp_path), "--out", str(tmp_path / "r")], "not a LeRobot dataset"),
         (["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--preset", "huge"], "preset must be one of"),
         (["policy", "eval", str(tmp_path)], "not a policy run"),

@@ -48,6 +48,11 @@ class PolicyTrainConfig:
         min_range: the narrowest range the normaliser stretches to [-1, 1], per state and action
             dimension, in its units (``r2rdreamer.policy.actions.floor_spread``): narrower ones
             (a top-down gripper's tilt) are widened to it instead of blown up; 0 turns it off.
+        state_noise: the standard deviation of Gaussian noise added to the normalised
+            proprioceptive state of every training sample (Diffusion Policy: [-1, 1] per
+            dimension); 0: none. It keeps the state from standing in for the image (a policy that
+            reads where the arm is heading from its joint history can fit its demos without
+            looking at the objects, then cannot generalise).
     """
 
     preset: str = "cpu"
@@ -67,6 +72,7 @@ class PolicyTrainConfig:
     lr_schedule: str = "constant"
     warmup_steps: int = 500
     min_range: float = 0.01
+    state_noise: float = 0.0
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -78,6 +84,8 @@ class PolicyTrainConfig:
             raise ValueError(f"minutes must be > 0 or null, got {self.minutes}")
         if self.min_range < 0:
             raise ValueError(f"min_range must be >= 0, got {self.min_range}")
+        if not self.state_noise >= 0:
+            raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:
             raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
         if self.lr_schedule not in ("constant", "cosine"):

@@ -61,6 +61,15 @@ def _features(root: Path, camera: str | None):
     return meta, key, inputs, outputs
 
 
+def noisy_state(batch: dict, std: float) -> dict:
+    """The preprocessed batch with Gaussian noise of ``std`` on ``observation.state`` (normalised
+    units), drawn from torch's global generator (seeded, and restored on resume); ``std`` 0: as is."""
+    if std == 0 or STATE_KEY not in batch:
+        return batch
+    state = batch[STATE_KEY]
+    return {**batch, STATE_KEY: state + std * torch.randn_like(state)}
+
+
 def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
     """``config.lr_schedule`` over ``config.steps`` (None: constant)."""
     if config.lr_schedule == "constant":
@@ -134,7 +143,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             checkpoint.set_rng(resumed)
             resumed = None
         for batch in batches:
-            loss, _ = policy.forward(pre(batch))
+            loss, _ = policy.forward(noisy_state(pre(batch), config.state_noise))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), built.clip_norm)
