@@ -104,21 +104,6 @@ def scene_response(policy, pre, data, episodes, frames: int, seed: int) -> dict[
             "other_state": float(np.mean([r["state"] for r in rows])), "other_noise": noise}
 
 
-def encoder_check(policy, pre, data, episodes) -> dict:
-    """The image encoder on each episode's first frame (normalised as in training)."""
-    from r2rdreamer.policy.diagnose import encoder_response, fresh_encoder, image_encoder
-
-    key = list(policy.config.image_features)[0]
-    rows_of = data.base.meta.episodes
-    frames = [data[int(rows_of[e]["dataset_from_index"])] for e in episodes]
-    images = pre(torch.utils.data.default_collate(frames))[key][:, -1]  # the current frame of each
-    trained = encoder_response(image_encoder(policy), images)
-    fresh = encoder_response(fresh_encoder(policy), images)
-    return {"feature_map": list(trained.feature_map), "saturated": trained.saturated, "edge": trained.edge,
-            "spread": trained.spread, "saturated_at_init": fresh.saturated, "edge_at_init": fresh.edge,
-            "spread_at_init": fresh.spread}
-
-
 def main() -> None:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -126,6 +111,7 @@ def main() -> None:
     from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.io import open_dataset
     from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset
+    from r2rdreamer.policy.diagnose import first_frame_check
     from r2rdreamer.policy.models import delta_timestamps
     from r2rdreamer.policy.rollout import load_run
 
@@ -183,7 +169,7 @@ def main() -> None:
               f"policy's move by {response['other_images']:.3f} with the other episode's images, "
               f"{response['other_state']:.3f} with its state, {response['other_noise']:.3f} with other noise")
         row["scene_response"] = {k: round(v, 4) for k, v in response.items()}
-        enc = encoder_check(policy, pre, data, episodes)
+        enc = first_frame_check(policy, pre, data, episodes)
         print(f"image encoder on episodes 0-{episodes[-1]}'s first frames: feature map {enc['feature_map'][0]}x"
               f"{enc['feature_map'][1]}, {100 * enc['saturated']:.0f}% of its keypoints at the grid's edge "
               f"(a fresh encoder: {100 * enc['saturated_at_init']:.0f}%), mean |keypoint| {enc['edge']:.2f} (fresh: "

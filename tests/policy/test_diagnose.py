@@ -52,3 +52,18 @@ def test_images_of_the_wrong_shape_are_refused():
     for bad in (torch.randn(1, 3, 64, 64), torch.randn(4, 1, 64, 64), torch.randn(3, 64, 64)):
         with pytest.raises(ValueError, match="images must be"):
             encoder_response(encoder, bad)
+
+
+def test_training_reports_its_image_encoder_against_a_fresh_one(two_demos, tmp_path):
+    import json
+
+    from r2rdreamer.policy.config import PolicyTrainConfig
+    from r2rdreamer.policy.train import train_policy
+
+    lines: list[str] = []
+    run = train_policy(two_demos, tmp_path / "run", PolicyTrainConfig(steps=2, overrides={"down_dims": [16, 32, 64]}),
+                       log=lines.append)
+    check = json.loads((run / "run.json").read_text())["image_encoder"]
+    assert check["feature_map"] == [2, 2] and 0 <= check["saturated"] <= 1 and 0 <= check["edge"] <= 1
+    assert check["spread"] > 0 and check["spread_at_init"] > 0  # two scenes, told apart by both encoders
+    assert any(line.startswith("image encoder on 2 episodes' first frames: feature map 2x2") for line in lines)

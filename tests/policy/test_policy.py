@@ -15,6 +15,7 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     meta = json.loads((run / "run.json").read_text())
     assert meta["camera_key"] == "observation.images.front" and meta["image_hw"] == [64, 64]
     assert meta["task"] == "build_bridge" and meta["steps"] == 3
+    assert meta["image_encoder"] is None  # one demo: no scenes to tell apart
     assert meta["action_spec"]["rotation"] == "axis_angle" and meta["policy_action_spec"]["rotation"] == "rot6d"
     config = json.loads((run / "policy" / "config.json").read_text())
     assert config["output_features"]["action"]["shape"] == [10]

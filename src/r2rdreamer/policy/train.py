@@ -70,6 +70,19 @@ def noisy_state(batch: dict, std: float) -> dict:
     return {**batch, STATE_KEY: state + std * torch.randn_like(state)}
 
 
+def image_check(policy, pre, data, log: Callable[[str], None], episodes: int = 5) -> dict | None:
+    """The trained image encoder against a fresh one on the first frames of up to ``episodes``
+    episodes (``r2rdreamer.policy.diagnose``), logged; None for pi0 or a one-episode dataset."""
+    from r2rdreamer.policy.diagnose import describe, first_frame_check
+
+    count = min(episodes, data.base.meta.total_episodes)
+    if policy.config.type != "diffusion" or count < 2:
+        return None
+    check = first_frame_check(policy, pre, data, range(count))
+    log(describe(check, count))
+    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in check.items()}
+
+
 def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
     """``config.lr_schedule`` over ``config.steps`` (None: constant)."""
     if config.lr_schedule == "constant":
@@ -164,6 +177,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
                 break
     if ema is not None:  # the averaged weights are the policy
         ema.copy_to(policy)
+    encoder = image_check(policy, pre, data, log)
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
@@ -181,7 +195,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
            "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
-           "config": asdict(config)}
+           "image_encoder": encoder, "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
     loss_plot(losses, tmp / "loss.png")
