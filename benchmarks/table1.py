@@ -241,6 +241,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                  finished=time.strftime("%Y-%m-%d %H:%M"),
                                  extra={**extra, "task_revision": make_task(task).revision, "setting": args.setting,
                                         "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
+                                        "image_encoder": meta.get("image_encoder"),
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
 
