@@ -111,7 +111,7 @@ def main() -> None:
     from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.io import open_dataset
     from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset
-    from r2rdreamer.policy.diagnose import first_frame_check
+    from r2rdreamer.policy.diagnose import describe, first_frame_check
     from r2rdreamer.policy.models import delta_timestamps
     from r2rdreamer.policy.rollout import load_run
 
@@ -169,13 +169,8 @@ def main() -> None:
               f"policy's move by {response['other_images']:.3f} with the other episode's images, "
               f"{response['other_state']:.3f} with its state, {response['other_noise']:.3f} with other noise")
         row["scene_response"] = {k: round(v, 4) for k, v in response.items()}
-        enc = first_frame_check(policy, pre, data, episodes)
-        print(f"image encoder on episodes 0-{episodes[-1]}'s first frames: feature map {enc['feature_map'][0]}x"
-              f"{enc['feature_map'][1]}, {100 * enc['saturated']:.0f}% of its keypoints at the grid's edge "
-              f"(a fresh encoder: {100 * enc['saturated_at_init']:.0f}%), mean |keypoint| {enc['edge']:.2f} (fresh: "
-              f"{enc['edge_at_init']:.2f}; 1 is the edge), output spread over the scenes "
-              f"{enc['spread']:.4f} (a fresh encoder: {enc['spread_at_init']:.4f})")
-        row["image_encoder"] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in enc.items()}
+        row["image_encoder"] = first_frame_check(policy, pre, data, episodes)
+        print(describe(row["image_encoder"], f"episodes 0-{episodes[-1]}"))
     print(json.dumps(row))
 
 

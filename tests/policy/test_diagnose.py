@@ -4,7 +4,7 @@ one-cell softmaxes is reported saturated; the spread is zero for one image repea
 import pytest
 import torch
 
-from r2rdreamer.policy.diagnose import encoder_response, fresh_encoder, image_encoder
+from r2rdreamer.policy.diagnose import describe, encoder_response, fresh_encoder, image_encoder
 
 
 def _policy(size: int = 64):
@@ -67,3 +67,10 @@ def test_training_reports_its_image_encoder_against_a_fresh_one(two_demos, tmp_p
     assert check["feature_map"] == [2, 2] and 0 <= check["saturated"] <= 1 and 0 <= check["edge"] <= 1
     assert check["spread"] > 0 and check["spread_at_init"] > 0  # two scenes, told apart by both encoders
     assert any(line.startswith("image encoder on 2 episodes' first frames: feature map 2x2") for line in lines)
+
+
+def test_the_line_gives_the_share_of_a_fresh_spread_and_survives_identical_scenes():
+    check = {"feature_map": [2, 2], "saturated": 0.5, "edge": 0.9, "spread": 0.002, "saturated_at_init": 0.0,
+             "edge_at_init": 0.2, "spread_at_init": 0.01}
+    assert "50% of its keypoints" in describe(check, "2 episodes") and "(20% of a fresh encoder's)" in describe(check, "x")
+    assert "the first frames do not differ" in describe({**check, "spread": 0.0, "spread_at_init": 0.0}, "x")

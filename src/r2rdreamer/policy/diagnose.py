@@ -76,21 +76,25 @@ def first_frame_check(policy, pre, data, episodes) -> dict:
     """``encoder_response`` of the trained encoder and of a fresh one on the first frame of each
     of ``episodes`` (>= 2) of ``data`` (a dataset of training samples, lerobot's episode index in
     ``data.base.meta``), normalised by the pre-processor ``pre`` as in training: the arm at one
-    pose, only the scene differs. ``spread_at_init`` is the fresh encoder's spread."""
+    pose, only the scene differs. ``spread_at_init`` is the fresh encoder's spread; figures are
+    rounded to 4 decimals."""
     key = list(policy.config.image_features)[0]
     rows_of = data.base.meta.episodes
     frames = [data[int(rows_of[e]["dataset_from_index"])] for e in episodes]
     images = pre(torch.utils.data.default_collate(frames))[key][:, -1]  # the current frame of each
     trained = encoder_response(image_encoder(policy), images)
     fresh = encoder_response(fresh_encoder(policy).to(images.device), images)
-    return {"feature_map": list(trained.feature_map), "saturated": trained.saturated, "edge": trained.edge,
-            "spread": trained.spread, "saturated_at_init": fresh.saturated, "edge_at_init": fresh.edge,
-            "spread_at_init": fresh.spread}
+    figures = {"saturated": trained.saturated, "edge": trained.edge, "spread": trained.spread,
+               "saturated_at_init": fresh.saturated, "edge_at_init": fresh.edge, "spread_at_init": fresh.spread}
+    return {"feature_map": list(trained.feature_map), **{k: round(v, 4) for k, v in figures.items()}}
 
 
-def describe(check: dict, episodes: int) -> str:
-    """One line for a ``first_frame_check``."""
-    return (f"image encoder on {episodes} episodes' first frames: feature map {check['feature_map'][0]}x"
-            f"{check['feature_map'][1]}, output spread over the scenes {check['spread']:.4f} "
-            f"({check['spread'] / check['spread_at_init']:.0%} of a fresh encoder's), mean |keypoint| "
-            f"{check['edge']:.2f} (fresh: {check['edge_at_init']:.2f}; 1 is the grid's edge)")
+def describe(check: dict, episodes: str) -> str:
+    """One line for a ``first_frame_check`` on ``episodes`` (e.g. ``"episodes 0-4"``)."""
+    ratio = (f" ({check['spread'] / check['spread_at_init']:.0%} of a fresh encoder's)" if check["spread_at_init"] > 0
+             else " (a fresh encoder's is 0: the first frames do not differ)")
+    return (f"image encoder on {episodes}' first frames: feature map {check['feature_map'][0]}x"
+            f"{check['feature_map'][1]}, {100 * check['saturated']:.0f}% of its keypoints at the grid's edge "
+            f"(a fresh encoder: {100 * check['saturated_at_init']:.0f}%), mean |keypoint| {check['edge']:.2f} "
+            f"(fresh: {check['edge_at_init']:.2f}; 1 is the edge), output spread over the scenes "
+            f"{check['spread']:.4f}{ratio}")

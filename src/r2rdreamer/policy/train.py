@@ -79,8 +79,8 @@ def image_check(policy, pre, data, log: Callable[[str], None], episodes: int = 5
     if policy.config.type != "diffusion" or count < 2:
         return None
     check = first_frame_check(policy, pre, data, range(count))
-    log(describe(check, count))
-    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in check.items()}
+    log(describe(check, f"{count} episodes"))
+    return check
 
 
 def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
@@ -177,10 +177,10 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
                 break
     if ema is not None:  # the averaged weights are the policy
         ema.copy_to(policy)
-    encoder = image_check(policy, pre, data, log)
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
+    encoder = image_check(policy, pre, data, log)  # after the save: a diagnostic never costs the weights
     from r2rdreamer.sim.provenance import has_sim_block, start_state
 
     start = start_state(first) if has_sim_block(first.provenance.extra) else None
