@@ -8,7 +8,7 @@ gripper command, every object's position and the task's stages and success reaso
 noise with ``seed + i``, so ``--seed i`` retraces trial ``i`` of ``policy eval --at-source``
 (seed 0): on the hang_cup ``long64`` run, ``--seed 1`` ends where that eval's trial 1 ends.
 
-    .venv/bin/python benchmarks/rollout_trace.py RUN [--seed 1] [--every 6] [--steps N]
+    .venv/bin/python benchmarks/rollout_trace.py RUN [--seed 1] [--every 6] [--steps N] [--sampler DDIM:10]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--every", type=int, default=6)
     ap.add_argument("--steps", type=int, default=None, help="default: 1.5 x the training episode")
+    ap.add_argument("--sampler", default=None, help="as policy eval's --sampler (default: the training one)")
     args = ap.parse_args()
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
@@ -35,6 +36,10 @@ def main() -> None:
     from r2rdreamer.sim.world import CAMERAS
 
     policy, pre, post, meta = load_run(args.run)
+    if args.sampler:
+        from r2rdreamer.policy.sampler import parse_sampler, set_sampler
+
+        set_sampler(policy, parse_sampler(args.sampler))
     camera = meta["camera_key"].removeprefix("observation.images.")
     h, w = meta["image_hw"]
     env = TabletopEnv(make_task(meta["task"]), tuple(c for c in CAMERAS if c.name == camera), (w, h))

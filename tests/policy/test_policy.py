@@ -35,6 +35,7 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "1"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["trials"] == 2
     report = json.loads((run / "eval" / "eval.json").read_text())
+    assert report["sampler"] == {"type": "DDIM", "steps": 10}  # the cpu preset's own
     assert [t["index"] for t in report["per_trial"]] == [0, 1]
     assert all(t["steps"] <= 12 and isinstance(t["success"], bool) for t in report["per_trial"])
     objects = {"white_box_a", "white_box_b", "black_box"}
@@ -77,6 +78,8 @@ def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):
         (["policy", "eval", str(tmp_path)], "not a policy run"),
         (["policy", "eval", str(tmp_path), "--trials", "40"], "must be in 1..32"),
         (["policy", "eval", str(tmp_path), "--workers", "0"], "--workers"),
+        (["policy", "eval", str(tmp_path), "--sampler", "euler:10"], "--sampler: must be KIND:STEPS"),
+        (["policy", "eval", str(tmp_path), "--sampler", "DDIM:0"], "--sampler: must be KIND:STEPS"),
     ]:
         assert main(argv) == 2, argv
         assert message in capsys.readouterr().err

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.policy.sampler import Sampler, current_sampler, set_sampler
 from r2rdreamer.utils.video import write_video
 
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
@@ -78,14 +79,16 @@ def load_run(run: Path):
 
 def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
              out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0, at_source: bool = False,
-             workers: int = 1) -> dict:
+             workers: int = 1, sampler: Sampler | None = None) -> dict:
     """Roll the policy out on the task's held-out configurations; returns the report (also
     written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given).
     Trial ``i`` draws the policy's noise from ``seed + i`` and runs on one thread: the same run
     gives the same report, for any number of ``workers`` (processes that split the trials).
     ``at_source``: every trial starts instead from the first training episode's own
     configuration (``trials`` of them, default 10): the memorisation check a working loop of
-    observation, action decoding and control passes with one demo."""
+    observation, action decoding and control passes with one demo. ``sampler``: a Diffusion
+    Policy's denoising sampler for this evaluation (default: the one it was trained with,
+    ``r2rdreamer.policy.sampler``); the report records the one used."""
     from concurrent.futures import ProcessPoolExecutor
     from functools import partial
     from multiprocessing import get_context
@@ -95,6 +98,8 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
     if workers < 1:
         raise InputError(f"must be >= 1, got {workers}", "--workers")
     loaded = load_run(run)
+    if sampler is not None:
+        set_sampler(loaded[0], sampler)
     meta = loaded[3]
     sim_camera(meta, run)
     name = task_name or meta.get("task")
@@ -111,7 +116,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         configs = task.evaluation_set()[: trials or None]
     limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
     jobs = list(enumerate(configs))
-    common = dict(limit=limit, seed=seed, out_dir=out_dir, videos=videos)
+    common = dict(limit=limit, seed=seed, out_dir=out_dir, videos=videos, sampler=sampler)
     workers = min(workers, len(jobs)) or 1
     if workers == 1:
         results, stage_names = run_trials(run, name, jobs, loaded=loaded, **common)
@@ -125,6 +130,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
               "trials": len(results), "successes": successes,
               "success_rate": successes / max(len(results), 1), "max_steps": limit, "seed": seed,
               "device": str(loaded[0].config.device),
+              "sampler": used.to_dict() if (used := current_sampler(loaded[0])) else None,
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "stages": {s: sum(s in r.stages for r in results) for s in stage_names},
@@ -147,16 +153,20 @@ def sim_camera(meta: dict, run: Path):
 
 
 def run_trials(run: Path, task_name: str, jobs: list[tuple[int, dict]], limit: int, seed: int,
-               out_dir: Path | None, videos: int, loaded=None) -> tuple[list[Trial], list[str]]:
+               out_dir: Path | None, videos: int, loaded=None,
+               sampler: Sampler | None = None) -> tuple[list[Trial], list[str]]:
     """The trials ``jobs`` (index, initial object poses) of one process, each seeded by
-    ``seed + index`` on one thread; returns them and the task's stage names. Trials with an index
-    below ``videos`` write ``out_dir/rollout_<index>.mp4``."""
+    ``seed + index`` on one thread, sampled with ``sampler`` (default: the policy's own);
+    returns them and the task's stage names. Trials with an index below ``videos`` write
+    ``out_dir/rollout_<index>.mp4``."""
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import make_task
 
     policy, pre, post, meta = loaded or load_run(run)
+    if sampler is not None:
+        set_sampler(policy, sampler)
     camera, spec_cam = sim_camera(meta, run)
     h, w = meta["image_hw"]
     env = TabletopEnv(make_task(task_name), (spec_cam,), (w, h))
