@@ -30,7 +30,8 @@ def main() -> None:
     args = ap.parse_args()
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
-    from r2rdreamer.policy.rollout import control_step, load_run
+    from r2rdreamer.policy.closed_loop import control_step
+    from r2rdreamer.policy.rollout import load_run
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import make_task
     from r2rdreamer.sim.world import CAMERAS

@@ -36,7 +36,7 @@ under `--out`, so settings can share one `--out`.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
-        [--policy-config P.yaml] [--preset cpu]
+        [--eval-workers 1] [--eval-batch 8] [--policy-config P.yaml] [--preset cpu]
         [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
 """
 
@@ -225,7 +225,7 @@ def run_cell(task: str, cell: str, root: Path, args):
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []))
     train_s = time.perf_counter() - t0
-    workers = ["--workers", str(args.eval_workers)]
+    workers = ["--workers", str(args.eval_workers), "--batch", str(args.eval_batch)]
     cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0",
         *workers)
     # from the first training demo's own configuration: for cell 1 the ladder's first rung (memorise the one
@@ -242,6 +242,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                  extra={**extra, "task_revision": make_task(task).revision, "setting": args.setting,
                                         "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
                                         "image_encoder": meta.get("image_encoder"),
+                                        "training_process_seconds": meta["seconds"],  # its last, if resumed
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
 
@@ -364,6 +365,9 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
     ap.add_argument("--wan-checkpoint", type=Path, default=None, help="the learned completion for 1+aug-wan")
     ap.add_argument("--eval-workers", type=int, default=1, help="processes per evaluation (same outcomes for any)")
+    ap.add_argument("--eval-batch", type=int, default=8,
+                    help="trials per lockstep block in an evaluation (policy eval --batch; the cells before "
+                         "2026-12-20 used 1: the same per-trial noise, other rounding)")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
     args = ap.parse_args()
     apply_variant(args)

@@ -60,6 +60,13 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert [t["index"] for t in two["per_trial"]] == [0, 1, 2] and two["per_trial"] == one["per_trial"]
     assert one["per_trial"][:2] == report["per_trial"]
     assert sorted(p.name for p in (tmp_path / "two").glob("*.mp4")) == ["rollout_00.mp4", "rollout_01.mp4"]
+    # lockstep blocks of two trials: fixed by the trial indices, so two processes give one process's report
+    for name, workers in (("b1", "1"), ("b2", "2")):
+        assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "1", "--batch",
+                     "2", "--workers", workers, "--out", str(tmp_path / name)]) == 0
+    b1, b2 = (json.loads((tmp_path / k / "eval.json").read_text()) for k in ("b1", "b2"))
+    assert b1["batch"] == 2 and one["batch"] == 1 and b2["per_trial"] == b1["per_trial"]
+    assert [t["index"] for t in b1["per_trial"]] == [0, 1, 2] and (tmp_path / "b2" / "rollout_00.mp4").is_file()
     assert report["configurations"] == "held-out"
     # the memorisation check: seeded rollouts from the training demo's own configuration
     assert main(["policy", "eval", str(run), "--at-source", "--trials", "2", "--max-steps", "12", "--videos", "0"]) == 0
@@ -78,6 +85,7 @@ def test_policy_commands_refuse_bad_inputs(dataset, tmp_path, capsys):
         (["policy", "eval", str(tmp_path)], "not a policy run"),
         (["policy", "eval", str(tmp_path), "--trials", "40"], "must be in 1..32"),
         (["policy", "eval", str(tmp_path), "--workers", "0"], "--workers"),
+        (["policy", "eval", str(tmp_path), "--batch", "0"], "--batch: must be >= 1"),
         (["policy", "eval", str(tmp_path), "--sampler", "euler:10"], "--sampler: must be KIND:STEPS"),
         (["policy", "eval", str(tmp_path), "--sampler", "DDIM:0"], "--sampler: must be KIND:STEPS"),
     ]:

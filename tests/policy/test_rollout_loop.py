@@ -10,7 +10,8 @@ from r2rdreamer.policy.actions import PolicyActions
 
 
 class PlayBack:
-    """``select_action`` returns the demo's action ``t`` at the t-th call, in the policy's layout."""
+    """``select_action`` returns the demo's action ``t`` at the t-th call, in the policy's layout,
+    for every row of the batch."""
 
     def __init__(self, actions: np.ndarray) -> None:
         self.actions, self.t = torch.from_numpy(actions), 0
@@ -20,15 +21,17 @@ class PlayBack:
         self.t = 0
 
     def select_action(self, obs):
-        assert obs["observation.state"].shape == (8,) and obs["observation.images.front"].shape == (3, 64, 64)
+        rows = len(obs["task"])
+        assert obs["observation.state"].shape == (rows, 8)
+        assert obs["observation.images.front"].shape == (rows, 3, 64, 64)
         a = self.actions[min(self.t, len(self.actions) - 1)]
         self.t += 1
-        return a
+        return a.expand(rows, -1)
 
 
 def test_playing_the_demo_back_through_the_rollout_loop_solves_it(dataset):
     import r2rdreamer.sim  # noqa: F401
-    from r2rdreamer.policy.rollout import _trial
+    from r2rdreamer.policy.closed_loop import run_block
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.provenance import start_state
     from r2rdreamer.sim.tasks import make_task
@@ -38,11 +41,18 @@ def test_playing_the_demo_back_through_the_rollout_loop_solves_it(dataset):
     actions = PolicyActions.make(ep.action_spec, "rot6d")
     start = start_state(ep)
     meta = {"camera_key": "observation.images.front", "instruction": ep.task}
-    env = TabletopEnv(make_task(start.task), DEFAULT_CAMERAS[:1], (64, 64))
-    try:
-        trial = _trial(env, PlayBack(actions.to_policy(ep.actions)), lambda o: o, lambda a: a, actions.policy, meta,
-                       "front", 0, start.poses, int(1.5 * ep.num_frames), None)
+    envs = [TabletopEnv(make_task(start.task), DEFAULT_CAMERAS[:1], (64, 64)) for _ in range(2)]
+    frames = {1: []}
+    try:  # two trials in one lockstep block, each on its own simulator
+        trials = run_block(envs, PlayBack(actions.to_policy(ep.actions)), lambda o: o, lambda a: a, actions.policy,
+                           meta, "front", [(0, start.poses), (1, start.poses)], int(1.5 * ep.num_frames), 0, frames)
     finally:
-        env.close()
-    assert trial.success, trial.reason
-    assert trial.steps <= ep.num_frames + 10  # solved when the demo is, not by luck later
+        for env in envs:
+            env.close()
+    assert [t.index for t in trials] == [0, 1]
+    for trial in trials:
+        assert trial.success, trial.reason
+        assert trial.steps <= ep.num_frames + 10  # solved when the demo is, not by luck later
+    same = {k: v for k, v in trials[0].to_dict().items() if k != "index"}
+    assert same == {k: v for k, v in trials[1].to_dict().items() if k != "index"}  # two simulators, one outcome
+    assert len(frames[1]) == trials[1].steps  # one frame per control step of the trial it belongs to

@@ -9,7 +9,7 @@ import torch
 
 from r2rdreamer.cli import main
 from r2rdreamer.core.errors import InputError
-from r2rdreamer.policy.sampler import Sampler, current_sampler, parse_sampler, set_sampler
+from r2rdreamer.policy.sampler import Sampler, current_sampler, parse_sampler, per_trial_noise, set_sampler
 
 
 @pytest.fixture(scope="module")
@@ -19,14 +19,18 @@ def run(dataset, tmp_path_factory):
     return out
 
 
+def _obs(policy, states: list[float]) -> dict:
+    """A batch of observations, one row per value: that state everywhere, a grey image."""
+    cfg, rows = policy.config, len(states)
+    return {"observation.state": torch.tensor(states).view(rows, 1, 1).expand(rows, cfg.n_obs_steps, 8).contiguous(),
+            "observation.images": torch.full((rows, cfg.n_obs_steps, 1, 3, 64, 64), 0.5)}
+
+
 def _chunk(policy, pre, seed: int) -> torch.Tensor:
     """A sampled action chunk on a fixed observation, its noise drawn from ``seed``."""
-    cfg = policy.config
-    obs = {"observation.state": torch.zeros(1, cfg.n_obs_steps, 8),
-           "observation.images": torch.full((1, cfg.n_obs_steps, 1, 3, 64, 64), 0.5)}
     torch.manual_seed(seed)
     with torch.inference_mode():
-        return policy.diffusion.generate_actions(obs)
+        return policy.diffusion.generate_actions(_obs(policy, [0.0]))
 
 
 def test_set_sampler_keeps_the_training_schedule(run):
@@ -47,6 +51,28 @@ def test_set_sampler_keeps_the_training_schedule(run):
     assert torch.equal(ddim, _chunk(policy, pre, 0)) and not torch.equal(ddim, ddpm)
     with pytest.raises(InputError, match="more than the 100 of the schedule"):
         set_sampler(policy, Sampler("DDIM", 101))
+
+
+@pytest.mark.parametrize("sampler", [Sampler("DDPM", 5), Sampler("DDIM", 4)])
+def test_per_trial_noise_keeps_each_row_to_its_own_generator(run, sampler):
+    from r2rdreamer.policy.rollout import load_run
+
+    policy = load_run(run)[0]
+    set_sampler(policy, sampler)
+
+    def sample(states, seeds):
+        with per_trial_noise(policy, [torch.Generator().manual_seed(s) for s in seeds]), torch.inference_mode():
+            return policy.diffusion.generate_actions(_obs(policy, states))
+
+    alone = sample([0.3], [7])
+    torch.manual_seed(7)  # a batch of one draws what lerobot's own sampling draws after that seed
+    with torch.inference_mode():
+        assert torch.equal(alone, policy.diffusion.generate_actions(_obs(policy, [0.3])))
+    assert "conditional_sample" not in vars(policy.diffusion)  # the class's method again after the block
+    block = sample([-0.5, 0.3, 0.1], [3, 7, 9])
+    assert torch.allclose(block[1:2], alone, atol=1e-5)  # its neighbours in the block do not change its noise
+    assert torch.allclose(block[0:1], sample([-0.5], [3]), atol=1e-5)
+    assert not torch.allclose(block[1:2], sample([0.3], [8]), atol=1e-3)  # another seed, another chunk
 
 
 def test_parse_sampler_and_refuse_other_policies():

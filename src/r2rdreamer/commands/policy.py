@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--out", type=Path, default=None, help="folder for eval.json and rollout videos (default RUN/eval)")
     e.add_argument("--workers", type=int, default=1, help="processes that split the trials (one thread each; the "
                    "report is the same for any number)")
+    e.add_argument("--batch", type=int, default=1, help="trials stepped in lockstep that ask the policy together "
+                   "(several times faster per trial for a Diffusion Policy on a CPU; the report depends on the "
+                   "seed and --batch, never on --workers)")
     e.add_argument("--sampler", default=None, help="Diffusion Policy's denoising sampler for this evaluation, KIND:STEPS "
                    "(DDPM or DDIM, e.g. DDIM:10; default: the one it was trained with)")
     e.set_defaults(handler=run_eval)
@@ -72,6 +75,6 @@ def run_eval(args: argparse.Namespace) -> int:
     sampler = parse_sampler(args.sampler) if args.sampler is not None else None
     out = args.out or args.run / ("eval_source" if args.at_source else "eval")
     report = evaluate(args.run, args.task, args.trials, args.videos, out, args.max_steps, args.seed, args.at_source,
-                      args.workers, sampler)
+                      args.workers, sampler, args.batch)
     print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
     return 0

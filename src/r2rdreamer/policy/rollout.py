@@ -7,50 +7,26 @@ stores them) and the episode's instruction (pi0's prompt) to the policy, decodes
 the policy's action layout (``rot6d`` by default, ``r2rdreamer.policy.actions``) and steps the
 simulator. Success is the task's own check on the simulator state at the end; the task's
 sub-goals (``Task.stages``, e.g. "onion in the pot", "pot on the stove") are checked every
-``STAGE_EVERY`` steps and at the end, and a trial reaches a stage if it held at any check.
+``closed_loop.STAGE_EVERY`` steps and at the end, and a trial reaches a stage if it held at any
+check. Trials run in lockstep blocks that ask the policy together (``closed_loop``).
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.policy.closed_loop import Trial, run_block
 from r2rdreamer.policy.sampler import Sampler, current_sampler, set_sampler
 from r2rdreamer.utils.video import write_video
 
 HORIZON_FACTOR = 1.5  # a rollout may take this many times the longest training episode
-MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
-STAGE_EVERY = 10  # control steps between checks of the success and the task's stages
 AT_SOURCE_TRIALS = 10  # seeded rollouts at the training demo's own configuration (--at-source)
-
-
-@dataclass(frozen=True)
-class Trial:
-    """One rollout. ``moved``: objects whose final position is more than ``MOVED_M`` from their
-    start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
-    (a task-independent sign that the policy interacted with them); ``stages``: the task's
-    sub-goals that held at some check (``Task.stages``, in the task's order); ``ee_end``: the end
-    effector's final position in the world frame (m)."""
-
-    index: int
-    success: bool
-    reason: str
-    steps: int
-    moved: tuple[str, ...] = ()
-    lifted: tuple[str, ...] = ()
-    stages: tuple[str, ...] = ()
-    ee_end: tuple[float, ...] = ()
-
-    def to_dict(self) -> dict:
-        return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
-                "moved": list(self.moved), "lifted": list(self.lifted), "stages": list(self.stages),
-                "ee_end": list(self.ee_end)}
 
 
 def load_run(run: Path):
@@ -79,11 +55,13 @@ def load_run(run: Path):
 
 def evaluate(run: Path, task_name: str | None = None, trials: int | None = None, videos: int = 2,
              out_dir: Path | None = None, max_steps: int | None = None, seed: int = 0, at_source: bool = False,
-             workers: int = 1, sampler: Sampler | None = None) -> dict:
+             workers: int = 1, sampler: Sampler | None = None, batch: int = 1) -> dict:
     """Roll the policy out on the task's held-out configurations; returns the report (also
     written to ``out_dir/eval.json`` with ``videos`` rollout videos when ``out_dir`` is given).
-    Trial ``i`` draws the policy's noise from ``seed + i`` and runs on one thread: the same run
-    gives the same report, for any number of ``workers`` (processes that split the trials).
+    Trial ``i`` draws the policy's noise from ``seed + i`` and runs on one thread, in lockstep
+    blocks of ``batch`` consecutive trials that ask the policy together
+    (``r2rdreamer.policy.closed_loop``): the same run and ``batch`` give the same report, for
+    any number of ``workers`` (processes that split the blocks).
     ``at_source``: every trial starts instead from the first training episode's own
     configuration (``trials`` of them, default 10): the memorisation check a working loop of
     observation, action decoding and control passes with one demo. ``sampler``: a Diffusion
@@ -97,6 +75,8 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
 
     if workers < 1:
         raise InputError(f"must be >= 1, got {workers}", "--workers")
+    if batch < 1:
+        raise InputError(f"must be >= 1, got {batch}", "--batch")
     loaded = load_run(run)
     if sampler is not None:
         set_sampler(loaded[0], sampler)
@@ -116,13 +96,15 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
         configs = task.evaluation_set()[: trials or None]
     limit = max_steps or int(HORIZON_FACTOR * meta["max_episode_frames"])
     jobs = list(enumerate(configs))
-    common = dict(limit=limit, seed=seed, out_dir=out_dir, videos=videos, sampler=sampler)
-    workers = min(workers, len(jobs)) or 1
+    common = dict(limit=limit, seed=seed, out_dir=out_dir, videos=videos, sampler=sampler, batch=batch)
+    blocks = [jobs[j:j + batch] for j in range(0, len(jobs), batch)]
+    workers = min(workers, len(blocks)) or 1
     if workers == 1:
         results, stage_names = run_trials(run, name, jobs, loaded=loaded, **common)
-    else:
+    else:  # whole blocks per process, so a block's trials are the same whatever the worker count
+        shares = [[job for block in blocks[k::workers] for job in block] for k in range(workers)]
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            parts = list(pool.map(partial(run_trials, run, name, **common), [jobs[k::workers] for k in range(workers)]))
+            parts = list(pool.map(partial(run_trials, run, name, **common), shares))
         results = sorted((r for part, _ in parts for r in part), key=lambda r: r.index)
         stage_names = parts[0][1]
     successes = sum(r.success for r in results)
@@ -130,7 +112,7 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
               "trials": len(results), "successes": successes,
               "success_rate": successes / max(len(results), 1), "max_steps": limit, "seed": seed,
               "device": str(loaded[0].config.device),
-              "sampler": used.to_dict() if (used := current_sampler(loaded[0])) else None,
+              "sampler": used.to_dict() if (used := current_sampler(loaded[0])) else None, "batch": batch,
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "stages": {s: sum(s in r.stages for r in results) for s in stage_names},
@@ -153,12 +135,12 @@ def sim_camera(meta: dict, run: Path):
 
 
 def run_trials(run: Path, task_name: str, jobs: list[tuple[int, dict]], limit: int, seed: int,
-               out_dir: Path | None, videos: int, loaded=None,
-               sampler: Sampler | None = None) -> tuple[list[Trial], list[str]]:
-    """The trials ``jobs`` (index, initial object poses) of one process, each seeded by
-    ``seed + index`` on one thread, sampled with ``sampler`` (default: the policy's own);
-    returns them and the task's stage names. Trials with an index below ``videos`` write
-    ``out_dir/rollout_<index>.mp4``."""
+               out_dir: Path | None, videos: int, loaded=None, sampler: Sampler | None = None,
+               batch: int = 1) -> tuple[list[Trial], list[str]]:
+    """The trials ``jobs`` (index, initial object poses) of one process, in blocks of ``batch``
+    consecutive ones (``closed_loop.run_block``), trial ``i`` seeded by ``seed + i``, on one
+    thread, sampled with ``sampler`` (default: the policy's own); returns them and the task's
+    stage names. Trials with an index below ``videos`` write ``out_dir/rollout_<index>.mp4``."""
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
     from r2rdreamer.sim.env import TabletopEnv
@@ -169,70 +151,20 @@ def run_trials(run: Path, task_name: str, jobs: list[tuple[int, dict]], limit: i
         set_sampler(policy, sampler)
     camera, spec_cam = sim_camera(meta, run)
     h, w = meta["image_hw"]
-    env = TabletopEnv(make_task(task_name), (spec_cam,), (w, h))
+    envs = [TabletopEnv(make_task(task_name), (spec_cam,), (w, h)) for _ in range(min(batch, len(jobs)))]
     spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
     threads, results = torch.get_num_threads(), []
     torch.set_num_threads(1)  # the same arithmetic whichever process runs a trial
     try:
-        for i, poses in jobs:
-            frames = [] if out_dir is not None and i < videos else None
-            torch.manual_seed(seed + i)
-            results.append(_trial(env, policy, pre, post, spec, meta, camera, i, poses, limit, frames))
-            if frames:
-                write_video(Path(out_dir) / f"rollout_{i:02d}.mp4", frames, meta["fps"])
-        stage_names = list(env.stages())  # the names, in the task's order, do not depend on the state
+        for j in range(0, len(jobs), batch):
+            block = jobs[j:j + batch]
+            frames = {i: [] for i, _ in block if out_dir is not None and i < videos}
+            results += run_block(envs, policy, pre, post, spec, meta, camera, block, limit, seed, frames)
+            for i, shown in frames.items():
+                write_video(Path(out_dir) / f"rollout_{i:02d}.mp4", shown, meta["fps"])
+        stage_names = list(envs[0].stages())  # the names, in the task's order, do not depend on the state
     finally:
-        env.close()
+        for env in envs:
+            env.close()
         torch.set_num_threads(threads)
     return results, stage_names
-
-
-def control_step(env, policy, pre, post, spec, meta, camera: str, gripper: float,
-                 frames: list | None = None) -> tuple[np.ndarray, float]:
-    """One step of the closed loop: observe ``camera`` and the joints (with the last gripper
-    command), ask the policy, decode and execute its action. Returns the commanded
-    ``T_world_ee (4, 4)`` and gripper command (0..1); appends the observed frame to ``frames``."""
-    rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
-    if frames is not None:
-        frames.append(rgb)
-    state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
-    obs = {meta["camera_key"]: torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
-           "observation.state": torch.from_numpy(state), "task": meta["instruction"]}
-    with torch.inference_mode():
-        action = post(policy.select_action(pre(obs)))
-    T, g = spec.decode(action.reshape(1, -1).cpu().numpy())
-    gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
-    env.step(T[0], gripper)
-    return T[0], gripper
-
-
-def _trial(env, policy, pre, post, spec, meta, camera, index, poses, limit, frames) -> Trial:
-    env.reset(poses)
-    policy.reset()
-    gripper = 0.0
-    start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
-    rise = dict.fromkeys(start, 0.0)
-    reached = dict.fromkeys(env.stages(), False)
-
-    def check_stages() -> None:
-        for name, holds in env.stages().items():
-            reached[name] |= holds
-
-    def trial(success: bool, reason: str, steps: int) -> Trial:
-        check_stages()
-        end = env.object_poses()
-        moved = tuple(k for k in start if np.linalg.norm(end[k][:3, 3] - start[k]) > MOVED_M)
-        lifted = tuple(k for k in start if rise[k] > MOVED_M)
-        return Trial(index, success, reason, steps, moved, lifted, tuple(k for k, v in reached.items() if v),
-                     tuple(round(float(v), 5) for v in env.T_world_ee()[:3, 3]))
-
-    for step in range(limit):
-        gripper = control_step(env, policy, pre, post, spec, meta, camera, gripper, frames)[1]
-        for k, T_obj in env.object_poses().items():
-            rise[k] = max(rise[k], float(T_obj[2, 3] - start[k][2]))
-        if step % STAGE_EVERY == STAGE_EVERY - 1:
-            check_stages()
-            if gripper < 0.5 and env.success()[0]:  # solved, and the object let go
-                return trial(True, "solved", step + 1)
-    ok, reason = env.success()
-    return trial(ok, reason, limit)

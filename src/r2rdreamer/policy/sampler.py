@@ -10,7 +10,10 @@ its weights or its training schedule, so one trained run can be evaluated under 
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
+
+import torch
 
 from r2rdreamer.core.errors import InputError
 
@@ -70,3 +73,39 @@ def set_sampler(policy, sampler: Sampler, field: str = "--sampler") -> Sampler:
     model.num_inference_steps = sampler.steps
     config.noise_scheduler_type, config.num_inference_steps = sampler.kind, sampler.steps
     return current_sampler(policy)
+
+
+@contextmanager
+def per_trial_noise(policy, generators: list[torch.Generator]):
+    """Within the block, a loaded Diffusion Policy draws row ``i`` of every sampled chunk's noise
+    (the starting noise and each denoising step's) from ``generators[i]`` alone, so a trial's
+    chunks do not depend on which other trials share its batch. A generator seeded with ``s``
+    draws what ``torch.manual_seed(s)`` makes the global generator draw, so a batch of one
+    samples exactly what lerobot's own ``conditional_sample`` does after that seed. A policy
+    without a denoising sampler (pi0) is left as it is (it draws from the global generator)."""
+    from diffusers.utils.torch_utils import randn_tensor
+
+    model = getattr(policy, "diffusion", None)
+    if model is None:
+        yield
+        return
+
+    def conditional_sample(batch_size: int, global_cond=None, generator=None, noise=None):
+        if batch_size != len(generators):
+            raise ValueError(f"a batch of {batch_size} for {len(generators)} generators")
+        param = next(model.parameters())
+        shape = (batch_size, model.config.horizon, model.config.action_feature.shape[0])
+        sample = noise if noise is not None else randn_tensor(shape, generator=generators, dtype=param.dtype,
+                                                              device=param.device)
+        model.noise_scheduler.set_timesteps(model.num_inference_steps)
+        for t in model.noise_scheduler.timesteps:
+            eps = model.unet(sample, torch.full(sample.shape[:1], t, dtype=torch.long, device=sample.device),
+                             global_cond=global_cond)
+            sample = model.noise_scheduler.step(eps, t, sample, generator=generators).prev_sample
+        return sample
+
+    model.conditional_sample = conditional_sample
+    try:
+        yield
+    finally:
+        del model.conditional_sample  # the class's own method again

@@ -1,0 +1,152 @@
+"""The closed loop of ``policy eval``: trials stepped in lockstep blocks, the policy asked once
+per control step for the whole block.
+
+A Diffusion Policy's chunk costs ``STEPS`` network passes whatever the batch, and on a CPU a
+batch of eight costs about twice a batch of one, so a block of trials run together is several
+times cheaper per trial than the same trials one after another. Each trial keeps its own noise
+(``sampler.per_trial_noise``): trial ``i`` draws from a generator seeded ``seed + i``, and a
+block of one reproduces the sequential rollout exactly. Blocks are fixed by the trial indices
+and ``batch`` alone (consecutive runs of ``batch`` trials), so the same run, seed and ``batch``
+give the same report in any number of worker processes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from r2rdreamer.policy.sampler import per_trial_noise
+
+MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
+STAGE_EVERY = 10  # control steps between checks of the success and the task's stages
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One rollout. ``moved``: objects whose final position is more than ``MOVED_M`` from their
+    start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
+    (a task-independent sign that the policy interacted with them); ``stages``: the task's
+    sub-goals that held at some check (``Task.stages``, in the task's order); ``ee_end``: the end
+    effector's final position in the world frame (m)."""
+
+    index: int
+    success: bool
+    reason: str
+    steps: int
+    moved: tuple[str, ...] = ()
+    lifted: tuple[str, ...] = ()
+    stages: tuple[str, ...] = ()
+    ee_end: tuple[float, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
+                "moved": list(self.moved), "lifted": list(self.lifted), "stages": list(self.stages),
+                "ee_end": list(self.ee_end)}
+
+
+class Episode:
+    """One trial's bookkeeping on its own simulator: reset to ``poses``, the last gripper
+    command, how far each object rose, which stages held, and its ``Trial`` once it ends."""
+
+    def __init__(self, env, index: int, poses: dict[str, np.ndarray], frames: list | None) -> None:
+        env.reset(poses)
+        self.env, self.index, self.frames, self.gripper = env, index, frames, 0.0
+        self.start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
+        self.rise = dict.fromkeys(self.start, 0.0)
+        self.reached = dict.fromkeys(env.stages(), False)
+        self.result: Trial | None = None
+        self.last: tuple[np.ndarray, np.ndarray] | None = None  # (rgb, state) of the last observation
+
+    def observe(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
+        """The camera's RGB ``(H, W, 3) uint8`` and the state (joints + last gripper command,
+        ``(8,) float32``); a finished trial repeats its last observation without rendering."""
+        if self.result is None or self.last is None:
+            rgb = self.env.observe(with_depth=False, with_masks=False)[camera][0]
+            if self.frames is not None and self.result is None:
+                self.frames.append(rgb)
+            self.last = rgb, np.concatenate([self.env.joint_positions(), [self.gripper]]).astype(np.float32)
+        return self.last
+
+    def act(self, T_world_ee: np.ndarray, gripper: float | None, step: int) -> None:
+        """Execute one decoded action (``gripper`` None: the action has no gripper, keep it
+        open), then check the stages and success every ``STAGE_EVERY`` steps."""
+        self.gripper = float(np.clip(gripper, 0.0, 1.0)) if gripper is not None else 0.0
+        self.env.step(T_world_ee, self.gripper)
+        for k, T_obj in self.env.object_poses().items():
+            self.rise[k] = max(self.rise[k], float(T_obj[2, 3] - self.start[k][2]))
+        if step % STAGE_EVERY == STAGE_EVERY - 1:
+            self._check_stages()
+            if self.gripper < 0.5 and self.env.success()[0]:  # solved, and the object let go
+                self._finish(True, "solved", step + 1)
+
+    def end(self, limit: int) -> Trial:
+        """The trial's outcome: the one it reached, or the task's own check after ``limit`` steps."""
+        if self.result is None:
+            self._finish(*self.env.success(), limit)
+        return self.result
+
+    def _check_stages(self) -> None:
+        for name, holds in self.env.stages().items():
+            self.reached[name] |= holds
+
+    def _finish(self, success: bool, reason: str, steps: int) -> None:
+        self._check_stages()
+        end = self.env.object_poses()
+        moved = tuple(k for k in self.start if np.linalg.norm(end[k][:3, 3] - self.start[k]) > MOVED_M)
+        lifted = tuple(k for k in self.start if self.rise[k] > MOVED_M)
+        self.result = Trial(self.index, bool(success), reason, steps, moved, lifted,
+                            tuple(k for k, v in self.reached.items() if v),
+                            tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]))
+
+
+def policy_actions(policy, pre, post, spec, meta, observations: list[tuple[np.ndarray, np.ndarray]]):
+    """Ask the policy for one action per observation (a batch, one row per trial); returns the
+    commanded ``T_world_ee (B, 4, 4)`` and gripper commands ``(B,)`` (None without a gripper)."""
+    images = np.stack([rgb for rgb, _ in observations])
+    obs = {meta["camera_key"]: torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0,
+           "observation.state": torch.from_numpy(np.stack([s for _, s in observations])),
+           "task": [meta["instruction"]] * len(observations)}
+    with torch.inference_mode():
+        action = post(policy.select_action(pre(obs)))
+    return spec.decode(action.reshape(len(observations), -1).cpu().numpy())
+
+
+def run_block(envs: list, policy, pre, post, spec, meta: dict, camera: str,
+              jobs: list[tuple[int, dict]], limit: int, seed: int,
+              frames: dict[int, list] | None = None) -> list[Trial]:
+    """Roll the trials ``jobs`` (index, initial object poses) out together, trial ``i`` on
+    ``envs[k]`` (its position ``k`` in the block) and drawing the policy's noise from
+    ``seed + i``, for at most ``limit`` control steps; ``frames[i]`` (when given) collects trial
+    ``i``'s observed frames. Returns the trials in the order of ``jobs``."""
+    frames = frames or {}
+    episodes = [Episode(env, i, poses, frames.get(i)) for env, (i, poses) in zip(envs, jobs)]
+    torch.manual_seed(seed + jobs[0][0])  # a policy that draws from the global generator (pi0, batch of one)
+    generators = [torch.Generator().manual_seed(seed + i) for i, _ in jobs]
+    policy.reset()
+    with per_trial_noise(policy, generators):
+        for step in range(limit):
+            if all(e.result is not None for e in episodes):
+                break
+            T, g = policy_actions(policy, pre, post, spec, meta, [e.observe(camera) for e in episodes])
+            for k, e in enumerate(episodes):
+                if e.result is None:
+                    e.act(T[k], None if g is None else g[k], step)
+    return [e.end(limit) for e in episodes]
+
+
+def control_step(env, policy, pre, post, spec, meta, camera: str, gripper: float,
+                 frames: list | None = None) -> tuple[np.ndarray, float]:
+    """One step of a single trial's closed loop outside ``run_block`` (a trace): observe
+    ``camera`` and the joints (with the last gripper command), ask the policy, decode and
+    execute its action. Returns the commanded ``T_world_ee (4, 4)`` and gripper command (0..1);
+    appends the observed frame to ``frames``."""
+    rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
+    if frames is not None:
+        frames.append(rgb)
+    state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
+    T, g = policy_actions(policy, pre, post, spec, meta, [(rgb, state)])
+    gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
+    env.step(T[0], gripper)
+    return T[0], gripper
