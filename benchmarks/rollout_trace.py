@@ -4,9 +4,11 @@ Rolls a `policy train` run out once from its first training episode's configurat
 ``policy eval --at-source`` does (the policy's noise seeded by ``--seed``), and prints every
 ``--every`` control steps: the commanded and measured end-effector positions (world, m), the
 gripper command, every object's position and the task's stages and success reason. It runs
-``policy eval``'s own control step, and each eval trial resets the simulator and seeds the
-noise with ``seed + i``, so ``--seed i`` retraces trial ``i`` of ``policy eval --at-source``
-(seed 0): on the hang_cup ``long64`` run, ``--seed 1`` ends where that eval's trial 1 ends.
+``policy eval``'s own trial bookkeeping and policy call (``closed_loop.Episode``,
+``policy_actions``), and stops where a trial stops. Each eval trial resets the simulator and
+draws its noise from ``seed + i``, so ``--seed i`` retraces trial ``i`` of ``policy eval
+--at-source --batch 1`` (seed 0; a larger ``--batch`` gives the trial the same noise, other
+rounding): on the hang_cup ``long64`` run, ``--seed 1`` ends where that eval's trial 1 ends.
 
     .venv/bin/python benchmarks/rollout_trace.py RUN [--seed 1] [--every 6] [--steps N] [--sampler DDIM:10]
 """
@@ -30,34 +32,38 @@ def main() -> None:
     args = ap.parse_args()
     import r2rdreamer.sim  # noqa: F401  (GL set-up before mujoco)
     from r2rdreamer.core.actions import ActionSpec
-    from r2rdreamer.policy.closed_loop import control_step
-    from r2rdreamer.policy.rollout import load_run
+    from r2rdreamer.policy.closed_loop import Episode, policy_actions
+    from r2rdreamer.policy.rollout import HORIZON_FACTOR, load_run, sim_camera
+    from r2rdreamer.policy.sampler import per_trial_noise
     from r2rdreamer.sim.env import TabletopEnv
     from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.world import CAMERAS
 
     policy, pre, post, meta = load_run(args.run)
     if args.sampler:
         from r2rdreamer.policy.sampler import parse_sampler, set_sampler
 
         set_sampler(policy, parse_sampler(args.sampler))
-    camera = meta["camera_key"].removeprefix("observation.images.")
+    camera, spec_cam = sim_camera(meta, args.run)
     h, w = meta["image_hw"]
-    env = TabletopEnv(make_task(meta["task"]), tuple(c for c in CAMERAS if c.name == camera), (w, h))
+    env = TabletopEnv(make_task(meta["task"]), (spec_cam,), (w, h))
     spec = ActionSpec.from_dict(meta.get("policy_action_spec", meta["action_spec"]))
     poses = {k: np.asarray(v, dtype=np.float64) for k, v in meta["source_configuration"].items()}
-    torch.manual_seed(args.seed)
-    env.reset(poses)
+    torch.set_num_threads(1)  # policy eval's arithmetic: a trial runs on one thread
+    torch.manual_seed(args.seed)  # a policy that draws from the global generator (pi0)
+    episode = Episode(env, args.seed, poses, None)
     policy.reset()
-    gripper = 0.0
     try:
-        for step in range(args.steps or int(1.5 * meta["max_episode_frames"])):
-            T, gripper = control_step(env, policy, pre, post, spec, meta, camera, gripper)
-            if step % args.every == args.every - 1:
-                objects = " ".join(f"{k} {np.round(v[:3, 3], 3)}" for k, v in env.object_poses().items())
-                held = [s for s, ok in env.stages().items() if ok]
-                print(f"{step + 1:4d} cmd {np.round(T[:3, 3], 3)} ee {np.round(env.T_world_ee()[:3, 3], 3)} "
-                      f"grip {gripper:.2f} | {objects} | stages {held} | {env.success()[1]}", flush=True)
+        with per_trial_noise(policy, [torch.Generator().manual_seed(args.seed)]):
+            for step in range(args.steps or int(HORIZON_FACTOR * meta["max_episode_frames"])):
+                T, g = policy_actions(policy, pre, post, spec, meta, [episode.observe(camera)])
+                episode.act(T[0], None if g is None else g[0], step)
+                if step % args.every == args.every - 1 or episode.result is not None:
+                    objects = " ".join(f"{k} {np.round(v[:3, 3], 3)}" for k, v in env.object_poses().items())
+                    held = [s for s, ok in env.stages().items() if ok]
+                    print(f"{step + 1:4d} cmd {np.round(T[0][:3, 3], 3)} ee {np.round(env.T_world_ee()[:3, 3], 3)} "
+                          f"grip {episode.gripper:.2f} | {objects} | stages {held} | {env.success()[1]}", flush=True)
+                if episode.result is not None:  # solved with the gripper open: where policy eval stops
+                    break
     finally:
         env.close()
 

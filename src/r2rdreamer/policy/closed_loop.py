@@ -134,19 +134,3 @@ def run_block(envs: list, policy, pre, post, spec, meta: dict, camera: str,
                 if e.result is None:
                     e.act(T[k], None if g is None else g[k], step)
     return [e.end(limit) for e in episodes]
-
-
-def control_step(env, policy, pre, post, spec, meta, camera: str, gripper: float,
-                 frames: list | None = None) -> tuple[np.ndarray, float]:
-    """One step of a single trial's closed loop outside ``run_block`` (a trace): observe
-    ``camera`` and the joints (with the last gripper command), ask the policy, decode and
-    execute its action. Returns the commanded ``T_world_ee (4, 4)`` and gripper command (0..1);
-    appends the observed frame to ``frames``."""
-    rgb = env.observe(with_depth=False, with_masks=False)[camera][0]
-    if frames is not None:
-        frames.append(rgb)
-    state = np.concatenate([env.joint_positions(), [gripper]]).astype(np.float32)
-    T, g = policy_actions(policy, pre, post, spec, meta, [(rgb, state)])
-    gripper = float(np.clip(g[0], 0.0, 1.0)) if g is not None else 0.0
-    env.step(T[0], gripper)
-    return T[0], gripper
