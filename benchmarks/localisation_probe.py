@@ -20,7 +20,7 @@ the policy's training, not the pixels.
 
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
-        [--out FILE.json]
+        [--encoder-stages N] [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import torch
 
 import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
 from r2rdreamer.policy.config import PolicyTrainConfig
+from r2rdreamer.policy.encoder import crop_of, cut_encoder
 from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
@@ -71,7 +72,7 @@ def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes
 class Probe(torch.nn.Module):
     """The policy's image encoder with a linear head onto the standardised object positions."""
 
-    def __init__(self, size: tuple[int, int], outputs: int) -> None:
+    def __init__(self, size: tuple[int, int], outputs: int, stages: int | None = None) -> None:
         super().__init__()
         from lerobot.configs.types import FeatureType, PolicyFeature
         from lerobot.policies.diffusion.modeling_diffusion import DiffusionRgbEncoder
@@ -82,6 +83,8 @@ class Probe(torch.nn.Module):
         action = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
         cfg = diffusion_config(inputs, action, (h, w), PolicyTrainConfig(preset="cpu"), "cpu")
         self.encoder = DiffusionRgbEncoder(cfg)
+        if stages is not None:  # the shallower encoder of policy train's encoder_stages
+            cut_encoder(self.encoder, stages, crop_of(cfg))
         self.head = torch.nn.Linear(self.encoder.feature_dim, outputs)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
@@ -89,7 +92,7 @@ class Probe(torch.nn.Module):
 
 
 def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int, batch: int,
-          seed: int) -> tuple[np.ndarray, float]:
+          seed: int, stages: int | None = None) -> tuple[np.ndarray, float]:
     """Train on ``images`` -> ``y`` (metres); the held-out predictions (metres) and the seconds."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -98,7 +101,7 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
     y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     yn = torch.from_numpy((y - y_mean) / y_std).float()
-    model = Probe((images.shape[2], images.shape[1]), y.shape[1])
+    model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages)
     opt = torch.optim.AdamW(model.parameters(), lr=3e-4, weight_decay=1e-6)
     model.train()
     t0 = time.perf_counter()
@@ -137,6 +140,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--order-look-alikes", action="store_true",
                     help="label each look-alike pair by y (the smaller y first) instead of by name")
+    ap.add_argument("--encoder-stages", type=int, choices=(1, 2, 3, 4),
+                    help="cut the encoder after this many residual stages (policy train's encoder_stages)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -149,6 +154,7 @@ def main() -> None:
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
     rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test),
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
+            "encoder_stages": args.encoder_stages,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
@@ -167,7 +173,7 @@ def main() -> None:
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
         pred, seconds = probe(render_set(task, train, size), y, render_set(task, test, size), args.steps,
-                              args.batch, args.seed)
+                              args.batch, args.seed, args.encoder_stages)
         err = errors_cm(pred, y_test)
         per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
         rows["sizes"][text] = {"median_cm": float(np.median(err)), "p90_cm": float(np.percentile(err, 90)),

@@ -170,7 +170,8 @@ def frames_of(dataset: Path) -> int:
 
 
 def apply_variant(args) -> None:
-    """Fill ``--size``, ``--steps`` and ``--policy-config`` from ``--variant`` where not given: the
+    """Fill ``--size``, ``--steps`` and ``--policy-config`` from ``--variant`` where not given (and
+    ``--batch`` from the policy config, for the epoch count): the
     variant's settings (all but size and steps) go to ``OUT/policy_<variant>.yaml``. Also name the
     policy setting (``args.setting``: the variant, or the ``--policy-config`` file's stem, with any
     other ``--size`` or ``--steps``), which keys the runs and the summaries, and pick its
@@ -197,6 +198,9 @@ def apply_variant(args) -> None:
         args.policy_config.write_text(yaml.safe_dump(settings))
     if args.preset is None:
         args.preset = settings.get("preset")
+    if args.batch is None:  # the batch policy train will use, for the epoch count
+        used = yaml.safe_load(args.policy_config.read_text()) or {}
+        args.batch = int(used.get("batch", 8))
 
 
 def at_source_summary(report: dict) -> dict:
@@ -352,7 +356,8 @@ def main() -> None:
     ap.add_argument("--num", type=int, default=200, help="augmented demos in the 1+aug cells")
     ap.add_argument("--steps", type=int, default=None, help="fewest training steps of a cell (default: the --variant's)")
     ap.add_argument("--min-epochs", type=float, default=5.0, help="fewest epochs of a cell's dataset")
-    ap.add_argument("--batch", type=int, default=8, help="the preset's batch (for the epoch count)")
+    ap.add_argument("--batch", type=int, default=None,
+                    help="the training batch, for the epoch count (default: the policy config's, else 8)")
     ap.add_argument("--preset", default=None, help="the policy preset (default: the --policy-config's, else cpu)")
     ap.add_argument("--policy-config", type=Path, default=None,
                     help="a PolicyTrainConfig YAML for every cell (EMA, LR schedule, overrides); steps and seed "

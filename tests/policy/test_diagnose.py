@@ -4,21 +4,9 @@ one-cell softmaxes is reported saturated; the spread is zero for one image repea
 import pytest
 import torch
 
+from _tiny_diffusion import tiny_diffusion as _policy
+
 from r2rdreamer.policy.diagnose import describe, encoder_response, fresh_encoder, image_encoder
-
-
-def _policy(size: int = 64):
-    from lerobot.configs.types import FeatureType, PolicyFeature
-    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
-    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
-
-    crop = int(size * 0.9) // 4 * 4
-    cfg = DiffusionConfig(input_features={"observation.state": PolicyFeature(FeatureType.STATE, (8,)),
-                                          "observation.images.front": PolicyFeature(FeatureType.VISUAL, (3, size, size))},
-                          output_features={"action": PolicyFeature(FeatureType.ACTION, (10,))}, down_dims=(16, 32, 64),
-                          crop_shape=(crop, crop), pretrained_backbone_weights=None, use_group_norm=True, device="cpu")
-    torch.manual_seed(0)
-    return DiffusionPolicy(cfg)
 
 
 def test_saturated_keypoints_are_counted_and_the_spread_is_over_images():

@@ -53,6 +53,10 @@ class PolicyTrainConfig:
             dimension); 0: none. It keeps the state from standing in for the image (a policy that
             reads where the arm is heading from its joint history can fit its demos without
             looking at the objects, then cannot generalise).
+        encoder_stages: Diffusion Policy only: how many of ResNet-18's four residual stages the
+            image encoder keeps (``r2rdreamer.policy.encoder``); fewer stages leave a finer feature
+            map for the spatial soft-argmax (1/8 of the crop's side at 2, 1/32 at 4) and cost less
+            to run. ``None``: all four, lerobot's encoder (or, from ``pretrained``, its cut).
     """
 
     preset: str = "cpu"
@@ -73,6 +77,7 @@ class PolicyTrainConfig:
     warmup_steps: int = 500
     min_range: float = 0.01
     state_noise: float = 0.0
+    encoder_stages: int | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -86,6 +91,11 @@ class PolicyTrainConfig:
             raise ValueError(f"min_range must be >= 0, got {self.min_range}")
         if not self.state_noise >= 0:
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
+        if self.encoder_stages is not None:
+            if POLICY_TYPES[self.preset] != "diffusion":
+                raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")
+            if not 1 <= self.encoder_stages <= 4:
+                raise ValueError(f"encoder_stages must be 1..4 or null, got {self.encoder_stages}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:
             raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
         if self.lr_schedule not in ("constant", "cosine"):

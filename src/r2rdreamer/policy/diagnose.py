@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import torch
 
+from r2rdreamer.policy.encoder import crop_of, cut_encoder, encoder_stages, encoders
+
 SATURATED = 0.99  # |keypoint| above this is at the grid's edge (a one-cell softmax)
 
 
@@ -35,8 +37,7 @@ class EncoderResponse:
 
 def image_encoder(policy) -> torch.nn.Module:
     """The (first camera's) ``DiffusionRgbEncoder`` of a lerobot ``DiffusionPolicy``."""
-    enc = policy.diffusion.rgb_encoder
-    return enc[0] if isinstance(enc, torch.nn.ModuleList) else enc
+    return encoders(policy)[0]
 
 
 def encoder_response(encoder: torch.nn.Module, images: torch.Tensor) -> EncoderResponse:
@@ -64,12 +65,14 @@ def encoder_response(encoder: torch.nn.Module, images: torch.Tensor) -> EncoderR
 
 
 def fresh_encoder(policy, seed: int = 0) -> torch.nn.Module:
-    """A randomly initialised encoder of the same configuration (the reference for ``spread``)."""
+    """A randomly initialised encoder of the same configuration and cut (the reference for ``spread``)."""
     from lerobot.policies.diffusion.modeling_diffusion import DiffusionRgbEncoder
 
     with torch.random.fork_rng(devices=[]):  # the caller's random state stays as it was
         torch.manual_seed(seed)
-        return DiffusionRgbEncoder(policy.config)
+        fresh = DiffusionRgbEncoder(policy.config)
+        cut_encoder(fresh, encoder_stages(image_encoder(policy)), crop_of(policy.config))
+        return fresh
 
 
 def first_frame_check(policy, pre, data, episodes) -> dict:

@@ -18,6 +18,7 @@ import torch
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.mapping import typed_settings
 from r2rdreamer.policy.config import CROP, POLICY_TYPES, PRESETS, PolicyTrainConfig
+from r2rdreamer.policy.encoder import cut_policy, load_diffusion
 
 
 @dataclass
@@ -52,7 +53,12 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
     from lerobot.policies.factory import make_pre_post_processors
 
     cfg = diffusion_config(inputs, outputs, image_hw, config, device)
-    policy = _load(DiffusionPolicy, cfg, config.pretrained).to(device).train()
+    policy = _load(DiffusionPolicy, cfg, config.pretrained)
+    try:
+        cut_policy(policy, config.encoder_stages)
+    except ValueError as err:  # a pretrained encoder already cut shorter
+        raise InputError(str(err), "encoder_stages") from None
+    policy = policy.to(device).train()
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     opt = adamw(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
     return BuiltPolicy(policy, pre, post, opt, 10.0)
@@ -89,6 +95,8 @@ def _load(cls, cfg, pretrained: str | None):
     path = Path(pretrained)
     if not (path / "config.json").is_file() or not (path / "model.safetensors").is_file():
         raise InputError("not a lerobot policy checkpoint (config.json, model.safetensors)", str(path))
+    if cls.__name__ == "DiffusionPolicy":  # a cut encoder's weights rebuild the cut (policy.encoder)
+        return load_diffusion(path, cfg)
     return cls.from_pretrained(path, config=cfg)
 
 

@@ -22,6 +22,7 @@ import torch
 
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.policy.closed_loop import Trial, run_block
+from r2rdreamer.policy.encoder import load_diffusion
 from r2rdreamer.policy.sampler import Sampler, current_sampler, set_sampler
 from r2rdreamer.utils.video import write_video
 
@@ -48,7 +49,10 @@ def load_run(run: Path):
         raise InputError(f"run.json is not a policy run's ({type(err).__name__}: {err})", str(run)) from None
     meta = json.loads((run / "run.json").read_text())
     kind = json.loads((run / "policy" / "config.json").read_text())["type"]
-    policy = get_policy_class(kind).from_pretrained(run / "policy")
+    if kind == "diffusion":  # its weights say whether the image encoder was cut
+        policy = load_diffusion(run / "policy")
+    else:
+        policy = get_policy_class(kind).from_pretrained(run / "policy")
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(run / "policy"))
     return policy.eval(), pre, post, meta
 
