@@ -53,7 +53,7 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
     from lerobot.policies.factory import make_pre_post_processors
 
     cfg = diffusion_config(inputs, outputs, image_hw, config, device)
-    policy = _load(DiffusionPolicy, cfg, config.pretrained)
+    policy = _load(DiffusionPolicy, cfg, config.pretrained, load=load_diffusion)  # rebuilds a saved cut
     try:
         cut_policy(policy, config.encoder_stages)
     except ValueError as err:  # a pretrained encoder already cut shorter
@@ -89,15 +89,15 @@ def _build_pi0(config: PolicyTrainConfig, inputs, outputs, stats: dict, device: 
     return BuiltPolicy(policy, pre, post, preset.build(params), preset.grad_clip_norm)
 
 
-def _load(cls, cfg, pretrained: str | None):
+def _load(cls, cfg, pretrained: str | None, load=None):
+    """A fresh ``cls(cfg)``, or the ``pretrained`` checkpoint through ``load`` (default: lerobot's
+    ``from_pretrained``) with ``cfg`` as its config."""
     if pretrained is None:
         return cls(cfg)
     path = Path(pretrained)
     if not (path / "config.json").is_file() or not (path / "model.safetensors").is_file():
         raise InputError("not a lerobot policy checkpoint (config.json, model.safetensors)", str(path))
-    if cls.__name__ == "DiffusionPolicy":  # a cut encoder's weights rebuild the cut (policy.encoder)
-        return load_diffusion(path, cfg)
-    return cls.from_pretrained(path, config=cfg)
+    return (load or cls.from_pretrained)(path, config=cfg)
 
 
 def delta_timestamps(cfg, inputs, fps: float) -> dict[str, list[float]]:
