@@ -32,7 +32,7 @@ browser:
 		echo "note: no Chromium could be installed; the report page's browser test will skip"
 
 test: $(STAMP) browser
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25
 
 clean:
 	rm -rf $(VENV) demo_output
