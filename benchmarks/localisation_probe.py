@@ -35,7 +35,7 @@ import torch
 
 import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
 from r2rdreamer.policy.config import PolicyTrainConfig
-from r2rdreamer.policy.encoder import crop_of, cut_encoder
+from r2rdreamer.policy.encoder import cut_encoder
 from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
@@ -84,7 +84,7 @@ class Probe(torch.nn.Module):
         cfg = diffusion_config(inputs, action, (h, w), PolicyTrainConfig(preset="cpu"), "cpu")
         self.encoder = DiffusionRgbEncoder(cfg)
         if stages is not None:  # the shallower encoder of policy train's encoder_stages
-            cut_encoder(self.encoder, stages, crop_of(cfg))
+            cut_encoder(self.encoder, stages, cfg)
         self.head = torch.nn.Linear(self.encoder.feature_dim, outputs)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:

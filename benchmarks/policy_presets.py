@@ -43,7 +43,7 @@ VARIANTS: dict[str, dict] = {
                    "lr": 3e-4, "overrides": DDPM},
     # long64 with ResNet-18 cut after stage 2 (policy train's encoder_stages): a 7x7 map instead of 2x2,
     # the two deepest stages not computed; batch 32, 1.5x batch 8's samples per second with this
-    # encoder, so 11000 steps are 79 epochs of a 30-demo set (4463 frames) in about 1.5 hours
+    # encoder, so 11000 steps are 79 epochs of a 30-demo set (4463 frames), 6084 s for build_bridge's cell here
     "cut64": {"size": "64x64", "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999, "lr_schedule": "cosine",
               "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour

@@ -16,9 +16,10 @@ from r2rdreamer.policy.encoder import cut_encoder, encoder_stages, stages_in
 
 @pytest.mark.parametrize("stages, side", [(1, 14), (2, 7), (3, 4)])
 def test_a_cut_encoder_has_a_finer_map_and_the_same_feature(stages, side):
-    encoder = image_encoder(_policy(64))
+    policy = _policy(64)  # a 56x56 crop
+    encoder = image_encoder(policy)
     width = encoder.feature_dim
-    cut_encoder(encoder, stages, (56, 56))
+    cut_encoder(encoder, stages, policy.config)
     assert encoder_stages(encoder) == stages
     images = torch.rand(3, 3, 64, 64)
     assert encoder_response(encoder, images).feature_map == (side, side)
@@ -26,21 +27,22 @@ def test_a_cut_encoder_has_a_finer_map_and_the_same_feature(stages, side):
 
 
 def test_cutting_to_all_stages_changes_nothing_and_a_longer_cut_is_refused():
-    encoder = image_encoder(_policy(64))
+    policy = _policy(64)
+    encoder = image_encoder(policy)
     before = {k: v.clone() for k, v in encoder.state_dict().items()}
-    cut_encoder(encoder, 4, (56, 56))
+    cut_encoder(encoder, 4, policy.config)
     assert all(torch.equal(before[k], v) for k, v in encoder.state_dict().items())
-    cut_encoder(encoder, 2, (56, 56))
+    cut_encoder(encoder, 2, policy.config)
     with pytest.raises(ValueError, match="keeps 2 stages"):
-        cut_encoder(encoder, 3, (56, 56))
+        cut_encoder(encoder, 3, policy.config)
     with pytest.raises(ValueError, match="stages must be 1..4"):
-        cut_encoder(encoder, 0, (56, 56))
+        cut_encoder(encoder, 0, policy.config)
 
 
 def test_the_cut_is_read_from_the_weights():
     policy = _policy(64)
     assert stages_in(policy.state_dict()) is None
-    cut_encoder(image_encoder(policy), 2, (56, 56))
+    cut_encoder(image_encoder(policy), 2, policy.config)
     assert stages_in(policy.state_dict()) == 2
     per_camera = ["diffusion.rgb_encoder.0.backbone.5.1.conv2.weight", "diffusion.rgb_encoder.1.backbone.4.0.bn1.bias"]
     assert stages_in(per_camera) == 2 and stages_in(["diffusion.unet.x"]) is None

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import torch
 
-from r2rdreamer.policy.encoder import crop_of, cut_encoder, encoder_stages, encoders
+from r2rdreamer.policy.encoder import cut_encoder, encoder_stages, encoders
 
 SATURATED = 0.99  # |keypoint| above this is at the grid's edge (a one-cell softmax)
 
@@ -71,7 +71,7 @@ def fresh_encoder(policy, seed: int = 0) -> torch.nn.Module:
     with torch.random.fork_rng(devices=[]):  # the caller's random state stays as it was
         torch.manual_seed(seed)
         fresh = DiffusionRgbEncoder(policy.config)
-        cut_encoder(fresh, encoder_stages(image_encoder(policy)), crop_of(policy.config))
+        cut_encoder(fresh, encoder_stages(image_encoder(policy)), policy.config)
         return fresh
 
 

@@ -36,9 +36,10 @@ def encoder_stages(encoder: torch.nn.Module) -> int:
     return len(encoder.backbone) - STEM
 
 
-def cut_encoder(encoder: torch.nn.Module, stages: int, crop_hw: tuple[int, int]) -> None:
-    """Cut ``encoder`` (a ``DiffusionRgbEncoder``) after ``stages`` residual stages, in place, and
-    rebuild its spatial soft-argmax for the feature map that a ``crop_hw`` (H, W) crop now gives.
+def cut_encoder(encoder: torch.nn.Module, stages: int, config) -> None:
+    """Cut ``encoder`` (a ``DiffusionRgbEncoder`` of the ``DiffusionConfig`` ``config``) after
+    ``stages`` residual stages, in place, and rebuild its spatial soft-argmax for the feature map
+    that the config's crop (``crop_of``) now gives.
 
     The rebuilt pool draws its 1x1 convolution from torch's global generator, as lerobot's
     constructor does, so a seeded build stays reproducible."""
@@ -54,7 +55,7 @@ def cut_encoder(encoder: torch.nn.Module, stages: int, crop_hw: tuple[int, int])
     encoder.backbone = torch.nn.Sequential(*list(encoder.backbone.children())[:STEM + stages])
     with torch.no_grad():
         was = encoder.backbone.training
-        fmap = encoder.backbone.eval()(torch.zeros(1, 3, *crop_hw)).shape[1:]
+        fmap = encoder.backbone.eval()(torch.zeros(1, 3, *crop_of(config))).shape[1:]
         encoder.backbone.train(was)
     num_kp = encoder.pool._out_c
     encoder.pool = SpatialSoftmax(tuple(int(s) for s in fmap), num_kp=num_kp)
@@ -74,7 +75,7 @@ def cut_policy(policy, stages: int | None) -> None:
     if stages is None:
         return
     for enc in encoders(policy):
-        cut_encoder(enc, stages, crop_of(policy.config))
+        cut_encoder(enc, stages, policy.config)
 
 
 def stages_in(keys) -> int | None:
