@@ -63,18 +63,23 @@ def data_hashes(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
 
 
-def kill_then_resume(args: list[str], out, moments: tuple[str, ...] = ("staged",)) -> None:
-    """For each of ``moments`` in turn, start the augment command line ``args`` (writing the run
-    ``out``) in a new process group and SIGKILL the group at that moment: ``staged`` once an
-    episode is staged, ``merging`` once the final merge has begun. After each kill no dataset
-    may exist; then run it again to the end, which must leave no temporary file."""
+def kill_then_resume(argv: list[str], out, moments: tuple[str, ...] = ("staged",)) -> None:
+    """For each of ``moments`` in turn, start the augment command ``r2rdreamer ARGV`` (writing the
+    run ``out``) as a process in a new process group and SIGKILL the group at that moment:
+    ``staged`` once an episode is staged, ``merging`` once the final merge has begun. After each
+    kill no dataset may exist; then the same command runs to the end (in this process, which has
+    its libraries imported already) and must leave no temporary file."""
     import os
     import signal
     import subprocess
+    import sys
     import time
     from pathlib import Path
 
     from r2rdreamer.augment.rundir import RunDir
+    from r2rdreamer.cli import main
+
+    args = [sys.executable, "-m", "r2rdreamer.cli", *argv]
 
     out = Path(out)
     reached = {"staged": lambda: bool(RunDir(out, {}).staged_ids()),
@@ -88,7 +93,7 @@ def kill_then_resume(args: list[str], out, moments: tuple[str, ...] = ("staged",
         proc.wait()
         assert proc.returncode == -signal.SIGKILL, f"the run finished before it could be killed ({moment})"
         assert not (out / "dataset").exists()
-    assert subprocess.run(args, capture_output=True).returncode == 0
+    assert main(list(argv)) == 0
     assert not [p.name for p in out.glob(".*")], "a killed run's temporary files outlived the re-run"
 
 

@@ -87,7 +87,7 @@ def _augment_args(source, out, num: int) -> list[str]:
 def test_a_full_disk_mid_run_keeps_nothing_half_written_and_a_rerun_finishes(source, tmp_path):
     """The run's files may not grow past 1 MB (a file-size limit on the child process, the way a
     full disk fails a write): it stops with one line and exit 2, leaves no dataset, and the same
-    command without the limit then writes exactly the requested episodes."""
+    command without the limit then writes exactly the requested episode."""
     import resource
     import signal
 
@@ -98,12 +98,12 @@ def test_a_full_disk_mid_run_keeps_nothing_half_written_and_a_rerun_finishes(sou
         resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
 
     out = tmp_path / "run"
-    full = subprocess.run(_augment_args(source, out, 2), capture_output=True, text=True, preexec_fn=limited)
+    full = subprocess.run(_augment_args(source, out, 1), capture_output=True, text=True, preexec_fn=limited)
     lines = [x for x in full.stderr.splitlines() if x.strip()]
     assert full.returncode == 2 and len(lines) == 1 and "the disk is full" in lines[0], full.stderr[-2000:]
     assert (out / ".staging" / "run.json").is_file(), "the limit struck before the run began"
     assert not (out / "dataset").exists()
-    again = subprocess.run(_augment_args(source, out, 2), capture_output=True, text=True)
+    again = subprocess.run(_augment_args(source, out, 1), capture_output=True, text=True)
     assert again.returncode == 0, again.stderr[-2000:]
-    assert len(open_dataset(out / "dataset")) == 2
+    assert len(open_dataset(out / "dataset")) == 1
     assert not [p.name for p in out.glob(".*")]

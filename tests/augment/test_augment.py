@@ -3,7 +3,6 @@ previews, the simulator's verdict, worker-count determinism, resuming, and refus
 
 import dataclasses
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -55,13 +54,6 @@ def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim
     assert main(["augment", str(source), "--out", str(run), "--num", "2", "--seed", "1", "--previews", "1",
                  "--quiet"]) == 0
     assert data_hashes(run / "dataset") == before
-
-
-def test_one_or_two_workers_give_identical_data_files(source, run, tmp_path):
-    out = tmp_path / "two"
-    assert main(["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1",
-                 "--workers", "2", "--quiet"]) == 0
-    assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
 
 
 def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, monkeypatch):
@@ -120,13 +112,15 @@ def test_a_run_that_produces_nothing_exits_2_and_keeps_its_report(source, tmp_pa
     assert said[0] == said[1] and any("look alike" in w for w in said[0]), said
 
 
-def test_a_killed_run_resumes_without_duplicates(source, run, tmp_path):
-    """SIGKILL the whole process group (main process and workers) once an episode is staged,
-    then the resumed run inside its final merge: the third run gives the bytes of one whole run."""
+def test_two_workers_killed_twice_resume_to_the_bytes_of_one_worker(source, run, tmp_path):
+    """With two worker processes, SIGKILL the whole process group (main process and workers)
+    once an episode is staged, then the resumed run inside its final merge: the third run gives
+    the bytes of one uninterrupted run in one process (``run``), so neither the worker count nor
+    the kills change the data."""
     out = tmp_path / "killed"
-    args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
-            "--seed", "1", "--previews", "1", "--workers", "2", "--quiet"]
-    kill_then_resume(args, out, ("staged", "merging"))
+    argv = ["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1", "--workers",
+            "2", "--quiet"]
+    kill_then_resume(argv, out, ("staged", "merging"))
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")

@@ -1,6 +1,6 @@
 """``augment --ray`` on a two-node Ray cluster started on this machine (Ray's own
-``cluster_utils.Cluster``, one CPU per node): the same bytes as local processes, a killed worker
-retried, per-node accounting, and a bad address refused."""
+``cluster_utils.Cluster``, one CPU per node): the same bytes as local processes, a killed driver
+resumed and a killed worker retried, per-node accounting, and a bad address refused."""
 
 import json
 import os
@@ -10,8 +10,9 @@ import threading
 import time
 
 import pytest
-from _helpers import data_hashes, kill_then_resume
+from _helpers import data_hashes
 
+from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
 
@@ -63,15 +64,38 @@ def _running_job_pids() -> list[int]:
     return _pids("ray::_job")
 
 
-def test_a_killed_worker_is_retried_and_the_run_has_each_episode_once(source, run, cluster, tmp_path):
+def _no_job_running(timeout: float = 60.0) -> None:
+    """Wait until no Ray worker is running a job (a killed driver's jobs are ended by Ray)."""
+    deadline = time.monotonic() + timeout
+    while _running_job_pids() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _running_job_pids(), "the killed driver's jobs outlived it"
+
+
+def test_a_killed_driver_is_resumed_and_a_killed_worker_retried_each_episode_once(source, run, cluster, tmp_path):
+    """SIGKILL the driver process (its group; the cluster's workers are not in it) once an
+    episode is staged; the same command resumes, and SIGKILL of the worker running the remaining
+    job midway makes Ray retry it: the run has each episode once, with a local run's bytes."""
+    import sys
+
     out = tmp_path / "killed"
+    args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
+            "--seed", "1", "--previews", "1", "--quiet", "--ray", cluster.address]
+    driver = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not RunDir(out, {}).staged_ids() and driver.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.killpg(driver.pid, signal.SIGKILL)
+    driver.wait()
+    assert driver.returncode == -signal.SIGKILL, "the run finished before its driver could be killed"
+    assert not (out / "dataset").exists()
+    _no_job_running()
     killed: list[int] = []
 
     def kill_one_job_midway():
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and not killed:
-            pids = _running_job_pids()
-            if pids and (out / ".staging" / "scratch").exists():
+            if _running_job_pids():
                 time.sleep(1.0)  # inside the job: planning or projecting
                 pids = _running_job_pids()
                 if pids:
@@ -82,26 +106,14 @@ def test_a_killed_worker_is_retried_and_the_run_has_each_episode_once(source, ru
     killer = threading.Thread(target=kill_one_job_midway)
     killer.start()
     try:
-        assert _augment(source, out, cluster) == 0
+        assert _augment(source, out, cluster) == 0  # the same command line, in this process
     finally:
         killer.join()
     assert killed, "no job was running to kill"
     reader = open_dataset(out / "dataset")
     assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
     assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
-    assert not (out / ".staging").exists()
-
-
-def test_a_killed_driver_is_resumed_by_the_same_command(source, run, cluster, tmp_path):
-    import sys
-
-    out = tmp_path / "driver"
-    args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
-            "--seed", "1", "--previews", "1", "--quiet", "--ray", cluster.address]
-    kill_then_resume(args, out)  # the driver only: the cluster's workers are not in its group
-    reader = open_dataset(out / "dataset")
-    assert [reader.episode(i).episode_id for i in range(len(reader))] == ["e_aug0000", "e_aug0001"]
-    assert data_hashes(out / "dataset") == data_hashes(run / "dataset")
+    assert not [q.name for q in out.glob(".*")], "a killed run's temporary files outlived the re-run"
 
 
 def test_a_bad_ray_address_exits_2_with_one_line_and_writes_nothing(source, tmp_path, capsys):

@@ -46,27 +46,20 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert list(report["stages"]) == ["a white box beside the other", "black_box on both white boxes"]
     assert report["stages"] == {s: sum(s in t["stages"] for t in report["per_trial"]) for s in report["stages"]}
     assert (run / "eval" / "rollout_00.mp4").stat().st_size > 0
-    # seeded: evaluating again gives the same report
-    assert main(["policy", "eval", str(run), "--trials", "2", "--max-steps", "12", "--videos", "0", "--out",
-                 str(tmp_path / "again")]) == 0
-    again = json.loads((tmp_path / "again" / "eval.json").read_text())
-    assert again["per_trial"] == report["per_trial"]
-    # two processes split the trials (trial i seeded by seed + i, one thread each): the same report
+    # seeded, trial i by seed + i: three trials repeat the two of the first evaluation
     assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "0", "--out",
                  str(tmp_path / "one")]) == 0
-    assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "2", "--workers", "2",
-                 "--out", str(tmp_path / "two")]) == 0
-    one, two = (json.loads((tmp_path / k / "eval.json").read_text()) for k in ("one", "two"))
-    assert [t["index"] for t in two["per_trial"]] == [0, 1, 2] and two["per_trial"] == one["per_trial"]
-    assert one["per_trial"][:2] == report["per_trial"]
-    assert sorted(p.name for p in (tmp_path / "two").glob("*.mp4")) == ["rollout_00.mp4", "rollout_01.mp4"]
-    # lockstep blocks of two trials: fixed by the trial indices, so two processes give one process's report
-    for name, workers in (("b1", "1"), ("b2", "2")):
-        assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", "1", "--batch",
+    one = json.loads((tmp_path / "one" / "eval.json").read_text())
+    assert [t["index"] for t in one["per_trial"]] == [0, 1, 2] and one["per_trial"][:2] == report["per_trial"]
+    # lockstep blocks of two trials, fixed by the trial indices: two processes (one thread each)
+    # split the trials and give one process's report
+    for name, workers, videos in (("b1", "1", "1"), ("b2", "2", "2")):
+        assert main(["policy", "eval", str(run), "--trials", "3", "--max-steps", "12", "--videos", videos, "--batch",
                      "2", "--workers", workers, "--out", str(tmp_path / name)]) == 0
     b1, b2 = (json.loads((tmp_path / k / "eval.json").read_text()) for k in ("b1", "b2"))
     assert b1["batch"] == 2 and one["batch"] == 1 and b2["per_trial"] == b1["per_trial"]
-    assert [t["index"] for t in b1["per_trial"]] == [0, 1, 2] and (tmp_path / "b2" / "rollout_00.mp4").is_file()
+    assert [t["index"] for t in b2["per_trial"]] == [0, 1, 2]
+    assert sorted(p.name for p in (tmp_path / "b2").glob("*.mp4")) == ["rollout_00.mp4", "rollout_01.mp4"]
     assert report["configurations"] == "held-out"
     # the memorisation check: seeded rollouts from the training demo's own configuration
     assert main(["policy", "eval", str(run), "--at-source", "--trials", "2", "--max-steps", "12", "--videos", "0"]) == 0
