@@ -31,8 +31,11 @@ browser:
 		apt-get update -qq >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1; } || \
 		echo "note: no Chromium could be installed; the report page's browser test will skip"
 
+# Two test processes (whole files each, so a file's shared set-up runs once) with one thread per
+# library each: two processes of two threads on two cores run slower than one.
+TEST_WORKERS ?= 2
 test: $(STAMP) browser
-	$(PY) -m pytest -q --durations=25
+	OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=25
 
 clean:
 	rm -rf $(VENV) demo_output
