@@ -22,6 +22,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "pi0": dict(paligemma_variant="gemma_2b", action_expert_variant="gemma_300m", chunk_size=50, n_action_steps=50),
 }
 POLICY_TYPES = {"cpu": "diffusion", "standard": "diffusion", "pi0": "pi0"}  # lerobot's policy type per preset
+MIN_CROP_SIDE = 16  # the smallest image_crop side (the random crop and ResNet's stride need a few pixels)
 CROP = 0.9  # random crop share of the image in training (centre crop at inference), as Diffusion Policy does
 
 
@@ -57,6 +58,11 @@ class PolicyTrainConfig:
             image encoder keeps (``r2rdreamer.policy.encoder``); fewer stages leave a finer feature
             map for the spatial soft-argmax (1/8 of the crop's side at 2, 1/32 at 4) and cost less
             to run. ``None``: all four, lerobot's encoder (or, from ``pretrained``, its cut).
+        image_crop: ``[top, left, height, width]``, pixels of the training camera's images: the
+            window the policy sees, cut by lerobot's ``ImageCropResizeProcessorStep`` as the first
+            step of the saved preprocessor, so training, ``policy eval`` and anything that loads
+            the run see the same window. A window on the table gives the objects more pixels per
+            pixel of compute than the whole frame at a higher size; ``None``: the whole image.
     """
 
     preset: str = "cpu"
@@ -78,6 +84,7 @@ class PolicyTrainConfig:
     min_range: float = 0.01
     state_noise: float = 0.0
     encoder_stages: int | None = None
+    image_crop: tuple[int, int, int, int] | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -96,6 +103,14 @@ class PolicyTrainConfig:
                 raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")
             if not 1 <= self.encoder_stages <= 4:
                 raise ValueError(f"encoder_stages must be 1..4 or null, got {self.encoder_stages}")
+        if self.image_crop is not None:
+            crop = self.image_crop
+            if (not isinstance(crop, (list, tuple)) or len(crop) != 4
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in crop)):
+                raise ValueError(f"image_crop must be [top, left, height, width] in pixels, got {crop!r}")
+            if crop[0] < 0 or crop[1] < 0 or crop[2] < MIN_CROP_SIDE or crop[3] < MIN_CROP_SIDE:
+                raise ValueError(f"image_crop must have top, left >= 0 and a height and width of at least "
+                                 f"{MIN_CROP_SIDE} pixels, got {list(crop)}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:
             raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
         if self.lr_schedule not in ("constant", "cosine"):

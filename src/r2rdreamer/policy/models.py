@@ -60,8 +60,22 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
         raise InputError(str(err), "encoder_stages") from None
     policy = policy.to(device).train()
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
+    with_crop(pre, inputs, config.image_crop)
     opt = adamw(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
     return BuiltPolicy(policy, pre, post, opt, 10.0)
+
+
+def with_crop(pre, inputs, crop: tuple[int, int, int, int] | None) -> None:
+    """Put lerobot's ``ImageCropResizeProcessorStep`` for ``crop`` (top, left, height, width) on
+    every camera of ``inputs`` first in the preprocessor ``pre`` (in place; None: nothing). Saved
+    with the pipeline, it crops wherever the run is loaded."""
+    if crop is None:
+        return
+    from lerobot.configs.types import FeatureType
+    from lerobot.processor import ImageCropResizeProcessorStep
+
+    cameras = {k: tuple(crop) for k, f in inputs.items() if f.type is FeatureType.VISUAL}
+    pre.steps = [ImageCropResizeProcessorStep(crop_params_dict=cameras), *pre.steps]
 
 
 def adamw(params, **settings) -> torch.optim.AdamW:
@@ -81,6 +95,7 @@ def _build_pi0(config: PolicyTrainConfig, inputs, outputs, stats: dict, device: 
 
     cfg = pi0_config(inputs, outputs, device, {**PRESETS["pi0"], **(config.overrides or {})})
     pre, post = pi0_processors(cfg, stats, config.tokenizer)
+    with_crop(pre, inputs, config.image_crop)
     policy = _load(PI0Policy, cfg, config.pretrained).to(device).train()
     preset = cfg.get_optimizer_preset()
     if config.lr:

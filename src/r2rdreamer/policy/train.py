@@ -61,6 +61,18 @@ def _features(root: Path, camera: str | None):
     return meta, key, inputs, outputs
 
 
+def policy_image_hw(image_hw: tuple[int, int], config: PolicyTrainConfig) -> tuple[int, int]:
+    """The ``(height, width)`` the policy sees of the camera's ``image_hw`` images: the whole
+    image, or ``config.image_crop``'s window, which must lie inside it."""
+    if config.image_crop is None:
+        return tuple(image_hw)
+    top, left, h, w = config.image_crop
+    if top + h > image_hw[0] or left + w > image_hw[1]:
+        raise InputError(f"{config.image_crop} (top, left, height, width) reaches outside the camera's "
+                         f"{image_hw[1]}x{image_hw[0]} images", "image_crop")
+    return h, w
+
+
 def noisy_state(batch: dict, std: float) -> dict:
     """The preprocessed batch with Gaussian noise of ``std`` on ``observation.state`` (normalised
     units), drawn from torch's global generator (seeded, and restored on resume); ``std`` 0: as is."""
@@ -116,11 +128,12 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     meta, key_camera, inputs, outputs = _features(dataset, config.camera)
     device = pick_device(config.device)
     image_hw = tuple(inputs[key_camera].shape[1:])
+    inputs = {**inputs, key_camera: replace(inputs[key_camera], shape=(3, *policy_image_hw(image_hw, config)))}
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
     stats.update({k: floor_spread(stats[k], config.min_range) for k in (STATE_KEY, "action")})
-    built = build_policy(config, inputs, outputs, image_hw, stats, device)
+    built = build_policy(config, inputs, outputs, policy_image_hw(image_hw, config), stats, device)
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
     deltas = delta_timestamps(policy.config, inputs, fps)
