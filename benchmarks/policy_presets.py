@@ -25,7 +25,8 @@ import yaml
 
 from _run import run  # benchmarks/ is on the path when run as a script
 
-# name -> PolicyTrainConfig mapping, plus ``size``: the demo's image size (default --size)
+# name -> PolicyTrainConfig mapping, plus ``size``: the demo's image size (default --size), and
+# ``window``: image_crop is the window holding the task's workspace up to this height (m; _window.py)
 DDPM = {"noise_scheduler_type": "DDPM", "num_inference_steps": 100}
 VARIANTS: dict[str, dict] = {
     "base": {"preset": "cpu", "steps": 3000},
@@ -46,6 +47,12 @@ VARIANTS: dict[str, dict] = {
     # encoder, so 11000 steps are 79 epochs of a 30-demo set (4463 frames), 6084 s for build_bridge's cell here
     "cut64": {"size": "64x64", "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999, "lr_schedule": "cosine",
               "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
+    # cut64 on 128x128 renders cut to the window that holds the task's workspace up to 0.15 m (table1.py's
+    # task_config: image_crop, 48x91 px for build_bridge, about the pixels of 64x64): twice the linear
+    # resolution on the objects for about cut64's compute; the first pick's x tolerance (+-15 mm) is 0.6 px at
+    # 64x64 and 1.2 px here (benchmarks/action_tolerance.py)
+    "window128": {"size": "128x128", "window": 0.15, "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999,
+                  "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
@@ -72,6 +79,15 @@ def main() -> None:
                 continue
             settings = dict(VARIANTS[name])
             size = settings.pop("size", args.size)
+            window = settings.pop("window", None)
+            if window is not None:  # the task's workspace window at this size, as table1.py's task_config
+                from _window import workspace_window
+                from r2rdreamer.sim.tasks import make_task
+                from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+                front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
+                wh = tuple(int(v) for v in size.lower().split("x"))
+                settings["image_crop"] = workspace_window(make_task(task), front, wh, window)
             source = args.out / "data" / f"{task}_source_{size}"
             log: list[str] = []
             if not source.exists():

@@ -184,6 +184,7 @@ def apply_variant(args) -> None:
         raise SystemExit(f"unknown variant {args.variant!r} ({', '.join(VARIANTS)})")
     settings = dict(VARIANTS[args.variant])
     size, steps = settings.pop("size", "96x96"), settings.pop("steps", 3000)
+    args.window = settings.pop("window", None)  # image_crop per task: task_config()
     name = args.variant if args.policy_config is None else Path(args.policy_config).stem
     name += "".join(f"_{v}{unit}" for v, own, unit in ((args.size, size, ""), (args.steps, steps, "steps"))
                     if v is not None and v != own)
@@ -201,6 +202,27 @@ def apply_variant(args) -> None:
     if args.batch is None:  # the batch policy train will use, for the epoch count
         used = yaml.safe_load(args.policy_config.read_text()) or {}
         args.batch = int(used.get("batch", 8))
+
+
+def task_config(task: str, args) -> Path | None:
+    """The policy config a cell of ``task`` trains with: ``--policy-config``, or for a variant
+    with a ``window`` (the z top in metres) a copy of it whose ``image_crop`` is the window that
+    holds the task's workspace in the front camera at ``--size`` (``benchmarks/_window.py``)."""
+    if args.window is None or args.policy_config is None:
+        return args.policy_config
+    import yaml
+
+    from _window import workspace_window
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
+    size = tuple(int(v) for v in args.size.lower().split("x"))
+    settings = yaml.safe_load(args.policy_config.read_text()) or {}
+    settings["image_crop"] = workspace_window(make_task(task), front, size, args.window)
+    path = args.policy_config.with_name(f"{args.policy_config.stem}_{task}.yaml")
+    path.write_text(yaml.safe_dump(settings))
+    return path
 
 
 def at_source_summary(report: dict) -> dict:
@@ -225,7 +247,8 @@ def run_cell(task: str, cell: str, root: Path, args):
     print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
     run = root / "runs" / args.setting / f"{task}_{cell}"
     if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
-        settings = ["--config", str(args.policy_config)] if args.policy_config else []
+        config = task_config(task, args)
+        settings = ["--config", str(config)] if config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []))
     train_s = time.perf_counter() - t0

@@ -1,0 +1,32 @@
+"""The image window that shows a task's workspace: where a policy's ``image_crop`` goes.
+
+The window is the pixel box around the projection of the workspace volume (every object's
+workspace region in world x and y, from the table up to ``z_top`` metres) in a simulator camera
+at a given image size, widened by ``margin`` pixels and clipped to the image. Pixels outside it
+show the floor, the robot's base and the room, which no task decision needs.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from r2rdreamer.geometry.camera import project, transform_points
+from r2rdreamer.geometry.se3 import invert
+
+
+def workspace_window(task, camera, size: tuple[int, int], z_top: float = 0.2,
+                     margin: int = 2) -> list[int]:
+    """``[top, left, height, width]`` in pixels of a ``size`` (width, height) image of the
+    simulator ``camera`` (a ``CameraSpec``) that holds the workspace volume of ``task``."""
+    w, h = size
+    xs = [v for o in task.objects for v in o.workspace.x]
+    ys = [v for o in task.objects for v in o.workspace.y]
+    corners = np.array(list(itertools.product((min(xs), max(xs)), (min(ys), max(ys)), (0.0, z_top))))
+    uv = project(camera.K(w, h), transform_points(invert(camera.T_world_cam), corners))
+    left, top = np.floor(uv.min(0)).astype(int) - margin
+    right, bottom = np.ceil(uv.max(0)).astype(int) + margin
+    left, top = max(0, int(left)), max(0, int(top))
+    right, bottom = min(w, int(right)), min(h, int(bottom))
+    return [top, left, bottom - top, right - left]
