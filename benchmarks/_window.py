@@ -4,6 +4,11 @@ The window is the pixel box around the projection of the workspace volume (every
 workspace region in world x and y, from the table up to ``z_top`` metres) in a simulator camera
 at a given image size, widened by ``margin`` pixels and clipped to the image. Pixels outside it
 show the floor, the robot's base and the room, which no task decision needs.
+
+It holds the movable objects' regions only, not a task's fixed parts: checked on the 32
+held-out configurations at 128x128 with ``z_top`` 0.15, every object centre of build_bridge,
+pot_food and hang_cup lies inside, and 90% of cover_object's (its cloth starts up to 0.22 m
+high); whether hang_cup's hooks are inside was not checked.
 """
 
 from __future__ import annotations
@@ -30,3 +35,19 @@ def workspace_window(task, camera, size: tuple[int, int], z_top: float = 0.2,
     left, top = max(0, int(left)), max(0, int(top))
     right, bottom = min(w, int(right)), min(h, int(bottom))
     return [top, left, bottom - top, right - left]
+
+
+def with_window(settings: dict, task_name: str, size: str) -> dict:
+    """A ``policy_presets.py`` variant's settings with its ``window`` (the z top, metres) turned
+    into the ``image_crop`` that holds ``task_name``'s workspace in the front camera at ``size``
+    (``WxH``); settings without one come back unchanged (a copy)."""
+    settings = dict(settings)
+    z_top = settings.pop("window", None)
+    if z_top is None:
+        return settings
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
+    wh = tuple(int(v) for v in size.lower().split("x"))
+    return {**settings, "image_crop": workspace_window(make_task(task_name), front, wh, z_top)}

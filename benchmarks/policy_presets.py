@@ -24,6 +24,7 @@ from pathlib import Path
 import yaml
 
 from _run import run  # benchmarks/ is on the path when run as a script
+from _window import with_window
 
 # name -> PolicyTrainConfig mapping, plus ``size``: the demo's image size (default --size), and
 # ``window``: image_crop is the window holding the task's workspace up to this height (m; _window.py)
@@ -79,15 +80,7 @@ def main() -> None:
                 continue
             settings = dict(VARIANTS[name])
             size = settings.pop("size", args.size)
-            window = settings.pop("window", None)
-            if window is not None:  # the task's workspace window at this size, as table1.py's task_config
-                from _window import workspace_window
-                from r2rdreamer.sim.tasks import make_task
-                from r2rdreamer.sim.world import DEFAULT_CAMERAS
-
-                front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
-                wh = tuple(int(v) for v in size.lower().split("x"))
-                settings["image_crop"] = workspace_window(make_task(task), front, wh, window)
+            settings = with_window(settings, task, size)  # a window: the task's image_crop at this size
             source = args.out / "data" / f"{task}_source_{size}"
             log: list[str] = []
             if not source.exists():

@@ -37,7 +37,10 @@ def main() -> None:
     from r2rdreamer.policy.config import PolicyTrainConfig
     from r2rdreamer.policy.train import train_policy
 
-    settings = {k: v for k, v in VARIANTS[args.variant].items() if k not in ("size", "steps")}
+    from _window import with_window
+
+    settings = with_window({k: v for k, v in VARIANTS[args.variant].items() if k not in ("size", "steps")},
+                           args.task, args.size)
     batches = [int(b) for b in args.batches.split(",")]
     seconds: dict[int, list[float]] = {b: [] for b in batches}
     with tempfile.TemporaryDirectory() as tmp:

@@ -212,14 +212,10 @@ def task_config(task: str, args) -> Path | None:
         return args.policy_config
     import yaml
 
-    from _window import workspace_window
-    from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+    from _window import with_window
 
-    front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
-    size = tuple(int(v) for v in args.size.lower().split("x"))
     settings = yaml.safe_load(args.policy_config.read_text()) or {}
-    settings["image_crop"] = workspace_window(make_task(task), front, size, args.window)
+    settings = with_window({**settings, "window": args.window}, task, args.size)
     path = args.policy_config.with_name(f"{args.policy_config.stem}_{task}.yaml")
     path.write_text(yaml.safe_dump(settings))
     return path
