@@ -8,10 +8,13 @@ training. Training images: ``--train`` configurations drawn over the task's work
 ``TRAIN_SEED_BASE + 10000 * --seed + i``, disjoint from the evaluation seeds; not the baseline
 demos' own draws); test images: the task's 32 held-out evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
 the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
-object in cm (median, 90th percentile), against the error of always answering the training
+object in cm (median, 90th percentile), the median error along world x and along world y
+(the front camera sees x foreshortened), against the error of always answering the training
 mean (the same run), and the seconds the training took. Objects that look alike (the same
 geoms) are named: nothing in the image says which is which, so their errors include that;
 ``--order-look-alikes`` labels each such pair by y instead (the one at the smaller y first).
+``--window Z_TOP`` cuts every image to the window that holds the workspace up to ``Z_TOP``
+metres (``benchmarks/_window.py``; what ``policy train``'s ``image_crop`` would be given).
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -20,7 +23,7 @@ the policy's training, not the pixels.
 
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
-        [--encoder-stages N] [--out FILE.json]
+        [--encoder-stages N] [--window Z_TOP] [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
 from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+from _window import workspace_window  # benchmarks/ is on the path when run as a script
 
 TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
 
@@ -124,6 +129,13 @@ def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return 100.0 * np.linalg.norm(d, axis=-1)
 
 
+def axis_errors_cm(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """The median absolute error along world x and along world y over every configuration and
+    object, in cm (the front camera sees x foreshortened, so the two differ)."""
+    d = 100.0 * np.abs(pred - truth).reshape(len(truth), -1, 2)
+    return {"x": float(np.median(d[..., 0])), "y": float(np.median(d[..., 1]))}
+
+
 def swapped_share(pair: tuple[str, str], configurations: list[dict[str, np.ndarray]]) -> float:
     """The share of configurations where the pair's first object lies at the larger world y."""
     return float(np.mean([poses[pair[0]][1, 3] > poses[pair[1]][1, 3] for poses in configurations]))
@@ -142,6 +154,8 @@ def main() -> None:
                     help="label each look-alike pair by y (the smaller y first) instead of by name")
     ap.add_argument("--encoder-stages", type=int, choices=(1, 2, 3, 4),
                     help="cut the encoder after this many residual stages (policy train's encoder_stages)")
+    ap.add_argument("--window", type=float, metavar="Z_TOP",
+                    help="cut the images to the window holding the workspace up to Z_TOP metres")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -154,7 +168,7 @@ def main() -> None:
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
     rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test),
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
-            "encoder_stages": args.encoder_stages,
+            "encoder_stages": args.encoder_stages, "window_z_top": args.window,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
@@ -168,17 +182,24 @@ def main() -> None:
               f"{swapped_share(pair, train):.0%} of the training and {swapped_share(pair, test):.0%} of the held-out "
               "configurations")
     print()
-    print("| size | median error (cm) | p90 (cm) | " + " | ".join(f"{n} median" for n in names) + " | train s |")
-    print("|---|---|---|" + "---|" * len(names) + "---|")
+    print("| size | median error (cm) | p90 (cm) | median \\|dx\\| | median \\|dy\\| | "
+          + " | ".join(f"{n} median" for n in names) + " | train s |")
+    print("|---|---|---|---|---|" + "---|" * len(names) + "---|")
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
-        pred, seconds = probe(render_set(task, train, size), y, render_set(task, test, size), args.steps,
-                              args.batch, args.seed, args.encoder_stages)
+        images, test_images = render_set(task, train, size), render_set(task, test, size)
+        if args.window is not None:
+            front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
+            top, left, h, w = workspace_window(task, front, size, args.window)
+            images, test_images = (a[:, top:top + h, left:left + w].copy() for a in (images, test_images))
+            text = f"{text} window {[top, left, h, w]}"
+        pred, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages)
         err = errors_cm(pred, y_test)
         per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
+        axes = axis_errors_cm(pred, y_test)
         rows["sizes"][text] = {"median_cm": float(np.median(err)), "p90_cm": float(np.percentile(err, 90)),
-                               "per_object_median_cm": per, "train_s": round(seconds, 1)}
-        print(f"| {text} | {np.median(err):.1f} | {np.percentile(err, 90):.1f} | "
+                               "axis_median_cm": axes, "per_object_median_cm": per, "train_s": round(seconds, 1)}
+        print(f"| {text} | {np.median(err):.1f} | {np.percentile(err, 90):.1f} | {axes['x']:.1f} | {axes['y']:.1f} | "
               + " | ".join(f"{per[n]:.1f}" for n in names) + f" | {seconds:.0f} |", flush=True)
     if args.out:
         args.out.write_text(json.dumps(rows, indent=1) + "\n")
