@@ -70,3 +70,21 @@ def test_pi0_without_a_reachable_tokenizer_is_refused(dataset, tmp_path, capsys)
                      "--steps", "1", *extra]) == 2
         assert "cannot load pi0's tokenizer" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_pi0_sees_the_image_crop_window(dataset, tiny, tmp_path, monkeypatch):
+    from lerobot.policies.pi0.modeling_pi0 import PI0Policy
+
+    seen = {}
+    forward = PI0Policy.forward
+
+    def spy(self, batch, reduction="mean"):
+        seen["shape"] = tuple(batch["observation.images.front"].shape)
+        return forward(self, batch, reduction)
+
+    monkeypatch.setattr(PI0Policy, "forward", spy)
+    config = tmp_path / "crop.yaml"
+    config.write_text("preset: pi0\nimage_crop: [8, 4, 40, 56]\n")
+    assert main(["policy", "train", str(dataset), "--out", str(tmp_path / "run"), "--config", str(config), "--steps",
+                 "1", "--tokenizer", str(tiny)]) == 0
+    assert seen["shape"][1:] == (3, 40, 56)
