@@ -63,12 +63,11 @@ def data_hashes(root) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file() and p.suffix in (".parquet", ".mp4")}
 
 
-def kill_then_resume(argv: list[str], out, moments: tuple[str, ...] = ("staged",)) -> None:
-    """For each of ``moments`` in turn, start the augment command ``r2rdreamer ARGV`` (writing the
-    run ``out``) as a process in a new process group and SIGKILL the group at that moment:
-    ``staged`` once an episode is staged, ``merging`` once the final merge has begun. After each
-    kill no dataset may exist; then the same command runs to the end (in this process, which has
-    its libraries imported already) and must leave no temporary file."""
+def kill_at(argv: list[str], out, moment: str = "staged") -> None:
+    """Start the augment command ``r2rdreamer ARGV`` (writing the run ``out``) as a process in a
+    new process group and SIGKILL the group at ``moment``: ``staged`` once an episode is staged,
+    ``merging`` once the final merge has begun. The run must not have finished, and no dataset
+    may exist after the kill."""
     import os
     import signal
     import subprocess
@@ -77,24 +76,32 @@ def kill_then_resume(argv: list[str], out, moments: tuple[str, ...] = ("staged",
     from pathlib import Path
 
     from r2rdreamer.augment.rundir import RunDir
-    from r2rdreamer.cli import main
-
-    args = [sys.executable, "-m", "r2rdreamer.cli", *argv]
 
     out = Path(out)
     reached = {"staged": lambda: bool(RunDir(out, {}).staged_ids()),
-               "merging": lambda: any(out.glob(".dataset.partial-*"))}
+               "merging": lambda: any(out.glob(".dataset.partial-*"))}[moment]
+    proc = subprocess.Popen([sys.executable, "-m", "r2rdreamer.cli", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not reached() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, f"the run finished before it could be killed ({moment})"
+    assert not (out / "dataset").exists()
+
+
+def kill_then_resume(argv: list[str], out, moments: tuple[str, ...] = ("staged",)) -> None:
+    """``kill_at`` each of ``moments`` in turn; then the same command runs to the end (in this
+    process, which has its libraries imported already) and must leave no temporary file."""
+    from pathlib import Path
+
+    from r2rdreamer.cli import main
+
     for moment in moments:
-        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.monotonic() + 300
-        while not reached[moment]() and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-        assert proc.returncode == -signal.SIGKILL, f"the run finished before it could be killed ({moment})"
-        assert not (out / "dataset").exists()
+        kill_at(argv, out, moment)
     assert main(list(argv)) == 0
-    assert not [p.name for p in out.glob(".*")], "a killed run's temporary files outlived the re-run"
+    assert not [p.name for p in Path(out).glob(".*")], "a killed run's temporary files outlived the re-run"
 
 
 def fingerprint(*roots) -> dict[str, str]:

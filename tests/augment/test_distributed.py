@@ -10,9 +10,8 @@ import threading
 import time
 
 import pytest
-from _helpers import data_hashes
+from _helpers import data_hashes, kill_at
 
-from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
 
@@ -76,19 +75,10 @@ def test_a_killed_driver_is_resumed_and_a_killed_worker_retried_each_episode_onc
     """SIGKILL the driver process (its group; the cluster's workers are not in it) once an
     episode is staged; the same command resumes, and SIGKILL of the worker running the remaining
     job midway makes Ray retry it: the run has each episode once, with a local run's bytes."""
-    import sys
-
     out = tmp_path / "killed"
-    args = [sys.executable, "-m", "r2rdreamer.cli", "augment", str(source), "--out", str(out), "--num", "2",
-            "--seed", "1", "--previews", "1", "--quiet", "--ray", cluster.address]
-    driver = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 300
-    while not RunDir(out, {}).staged_ids() and driver.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    os.killpg(driver.pid, signal.SIGKILL)
-    driver.wait()
-    assert driver.returncode == -signal.SIGKILL, "the run finished before its driver could be killed"
-    assert not (out / "dataset").exists()
+    argv = ["augment", str(source), "--out", str(out), "--num", "2", "--seed", "1", "--previews", "1", "--quiet",
+            "--ray", cluster.address]
+    kill_at(argv, out)  # the driver's group only: the cluster's workers are not in it
     _no_job_running()
     killed: list[int] = []
 
