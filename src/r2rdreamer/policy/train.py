@@ -128,12 +128,13 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     meta, key_camera, inputs, outputs = _features(dataset, config.camera)
     device = pick_device(config.device)
     image_hw = tuple(inputs[key_camera].shape[1:])
-    inputs = {**inputs, key_camera: replace(inputs[key_camera], shape=(3, *policy_image_hw(image_hw, config)))}
+    seen_hw = policy_image_hw(image_hw, config)
+    inputs = {**inputs, key_camera: replace(inputs[key_camera], shape=(3, *seen_hw))}
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
     stats.update({k: floor_spread(stats[k], config.min_range) for k in (STATE_KEY, "action")})
-    built = build_policy(config, inputs, outputs, policy_image_hw(image_hw, config), stats, device)
+    built = build_policy(config, inputs, outputs, seen_hw, stats, device)
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     fps = meta.fps
     deltas = delta_timestamps(policy.config, inputs, fps)
