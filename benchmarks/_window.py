@@ -21,6 +21,13 @@ from r2rdreamer.geometry.camera import project, transform_points
 from r2rdreamer.geometry.se3 import invert
 
 
+def front_camera():
+    """The simulator's ``front`` camera (``CameraSpec``), the one the protocol's policies see."""
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    return next(c for c in DEFAULT_CAMERAS if c.name == "front")
+
+
 def workspace_window(task, camera, size: tuple[int, int], z_top: float = 0.2,
                      margin: int = 2) -> list[int]:
     """``[top, left, height, width]`` in pixels of a ``size`` (width, height) image of the
@@ -46,8 +53,6 @@ def with_window(settings: dict, task_name: str, size: str) -> dict:
     if z_top is None:
         return settings
     from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
-    front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
     wh = tuple(int(v) for v in size.lower().split("x"))
-    return {**settings, "image_crop": workspace_window(make_task(task_name), front, wh, z_top)}
+    return {**settings, "image_crop": workspace_window(make_task(task_name), front_camera(), wh, z_top)}

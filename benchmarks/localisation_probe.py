@@ -42,17 +42,15 @@ from r2rdreamer.policy.encoder import cut_encoder
 from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
-from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
-from _window import workspace_window  # benchmarks/ is on the path when run as a script
+from _window import front_camera, workspace_window  # benchmarks/ is on the path when run as a script
 
 TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
 
 
 def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int]) -> np.ndarray:
     """The front camera's first frame per configuration, ``uint8 (N, H, W, 3)``, the arm at home."""
-    front = tuple(c for c in DEFAULT_CAMERAS if c.name == "front")
-    env = TabletopEnv(task, front, size)
+    env = TabletopEnv(task, (front_camera(),), size)
     try:
         frames = []
         for poses in configurations:
@@ -189,8 +187,7 @@ def main() -> None:
         size = tuple(int(v) for v in text.lower().split("x"))
         images, test_images = render_set(task, train, size), render_set(task, test, size)
         if args.window is not None:
-            front = next(c for c in DEFAULT_CAMERAS if c.name == "front")
-            top, left, h, w = workspace_window(task, front, size, args.window)
+            top, left, h, w = workspace_window(task, front_camera(), size, args.window)
             images, test_images = (a[:, top:top + h, left:left + w].copy() for a in (images, test_images))
             text = f"{text} window {[top, left, h, w]}"
         pred, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages)
