@@ -3,18 +3,22 @@
 Diffusion Policy has to read where the objects are from the image. This probe asks the same
 encoder the ``cpu`` preset trains (lerobot's ``DiffusionRgbEncoder``: ResNet-18 with group norm,
 spatial-softmax keypoints, the preset's crop) the question directly: regress every object's
-world-frame (x, y) from the first front-camera frame, with a linear head, by plain supervised
-training. Training images: ``--train`` configurations drawn over the task's workspace (seeds
-``TRAIN_SEED_BASE + 10000 * --seed + i``, disjoint from the evaluation seeds; not the baseline
-demos' own draws); test images: the task's 32 held-out evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
+world-frame (x, y) from a camera's first frame (``--camera``, the front one by default) with a
+linear head, by plain supervised training. Training images: ``--train`` configurations drawn
+over the task's workspace (seeds ``TRAIN_SEED_BASE + 10000 * --seed + i``, disjoint from the
+evaluation seeds; not the baseline demos' own draws); test images: the task's 32 held-out
+evaluation configurations. Each ``--sizes`` entry trains the same model for the same steps on
 the same configurations rendered at that size. Printed per size: the held-out (x, y) error per
 object in cm (median, 90th percentile), the median error along world x and along world y
 (the front camera sees x foreshortened), against the error of always answering the training
-mean (the same run), and the seconds the training took. Objects that look alike (the same
-geoms) are named: nothing in the image says which is which, so their errors include that;
-``--order-look-alikes`` labels each such pair by y instead (the one at the smaller y first).
-``--window Z_TOP`` cuts every image to the window that holds the workspace up to ``Z_TOP``
-metres (``benchmarks/_window.py``; what ``policy train``'s ``image_crop`` would be given).
+mean (the same run); the median error on its own training images (how well it fits them);
+and the seconds the training took. Objects that look alike (the same geoms) are named: nothing
+in the image says which is which, so their errors include that; ``--order-look-alikes`` labels
+each such pair by y instead (the one at the smaller y first). ``--window Z_TOP`` cuts every
+image to the window that holds the workspace up to ``Z_TOP`` metres (``benchmarks/_window.py``;
+what ``policy train``'s ``image_crop`` would be given). ``--crop`` sets the encoder's own crop:
+``random`` in training and centre at inference (the policy's default), ``centre`` always, or
+``none`` (the whole image); a policy gets the same through its ``overrides`` (``CROPS``).
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -23,7 +27,7 @@ the policy's training, not the pixels.
 
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
-        [--encoder-stages N] [--window Z_TOP] [--out FILE.json]
+        [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random] [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -43,19 +47,30 @@ from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
 
-from _window import front_camera, workspace_window  # benchmarks/ is on the path when run as a script
+from _window import workspace_window  # benchmarks/ is on the path when run as a script
 
+# --crop: the policy's overrides for each choice (random in training and centre at inference is
+# Diffusion Policy's; ``centre`` crops the same window always; ``none`` sees the whole image)
+CROPS = {"random": {}, "centre": {"crop_is_random": False}, "none": {"crop_shape": None}}
 TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
 
 
-def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int]) -> np.ndarray:
-    """The front camera's first frame per configuration, ``uint8 (N, H, W, 3)``, the arm at home."""
-    env = TabletopEnv(task, (front_camera(),), size)
+def camera_named(name: str):
+    """The simulator camera ``name`` (a ``CameraSpec`` of ``sim record --cameras``)."""
+    from r2rdreamer.sim.world import CAMERAS
+
+    return next(c for c in CAMERAS if c.name == name)
+
+
+def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int],
+               camera: str = "front") -> np.ndarray:
+    """``camera``'s first frame per configuration, ``uint8 (N, H, W, 3)``, the arm at home."""
+    env = TabletopEnv(task, (camera_named(camera),), size)
     try:
         frames = []
         for poses in configurations:
             env.reset(poses)
-            frames.append(env.observe(with_depth=False, with_masks=False)["front"][0].copy())
+            frames.append(env.observe(with_depth=False, with_masks=False)[camera][0].copy())
         return np.stack(frames)
     finally:
         env.close()
@@ -75,7 +90,8 @@ def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes
 class Probe(torch.nn.Module):
     """The policy's image encoder with a linear head onto the standardised object positions."""
 
-    def __init__(self, size: tuple[int, int], outputs: int, stages: int | None = None) -> None:
+    def __init__(self, size: tuple[int, int], outputs: int, stages: int | None = None,
+                 crop: str = "random") -> None:
         super().__init__()
         from lerobot.configs.types import FeatureType, PolicyFeature
         from lerobot.policies.diffusion.modeling_diffusion import DiffusionRgbEncoder
@@ -84,7 +100,7 @@ class Probe(torch.nn.Module):
         inputs = {"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(7,)),
                   "observation.images.front": PolicyFeature(type=FeatureType.VISUAL, shape=(3, h, w))}
         action = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
-        cfg = diffusion_config(inputs, action, (h, w), PolicyTrainConfig(preset="cpu"), "cpu")
+        cfg = diffusion_config(inputs, action, (h, w), PolicyTrainConfig(preset="cpu", overrides=CROPS[crop]), "cpu")
         self.encoder = DiffusionRgbEncoder(cfg)
         if stages is not None:  # the shallower encoder of policy train's encoder_stages
             cut_encoder(self.encoder, stages, cfg)
@@ -95,8 +111,9 @@ class Probe(torch.nn.Module):
 
 
 def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int, batch: int,
-          seed: int, stages: int | None = None) -> tuple[np.ndarray, float]:
-    """Train on ``images`` -> ``y`` (metres); the held-out predictions (metres) and the seconds."""
+          seed: int, stages: int | None = None, crop: str = "random") -> tuple[np.ndarray, np.ndarray, float]:
+    """Train on ``images`` -> ``y`` (metres); the predictions (metres) on ``test_images`` and on
+    ``images`` themselves (how well it fits its training set), and the seconds."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
@@ -104,7 +121,7 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
     y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     yn = torch.from_numpy((y - y_mean) / y_std).float()
-    model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages)
+    model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages, crop)
     opt = torch.optim.AdamW(model.parameters(), lr=3e-4, weight_decay=1e-6)
     model.train()
     t0 = time.perf_counter()
@@ -118,7 +135,8 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     model.eval()
     with torch.no_grad():
         pred = model((xt - mean) / std).numpy()
-    return pred * y_std + y_mean, seconds
+        fit = model((x - mean) / std).numpy()
+    return pred * y_std + y_mean, fit * y_std + y_mean, seconds
 
 
 def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -154,6 +172,9 @@ def main() -> None:
                     help="cut the encoder after this many residual stages (policy train's encoder_stages)")
     ap.add_argument("--window", type=float, metavar="Z_TOP",
                     help="cut the images to the window holding the workspace up to Z_TOP metres")
+    ap.add_argument("--crop", choices=tuple(CROPS), default="random",
+                    help="the encoder's crop: random in training (the policy's default), always centre, or none")
+    ap.add_argument("--camera", default="front", help="the simulator camera to probe (front, side, high, low)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -166,10 +187,11 @@ def main() -> None:
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
     rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test),
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
-            "encoder_stages": args.encoder_stages, "window_z_top": args.window,
+            "encoder_stages": args.encoder_stages, "window_z_top": args.window, "camera": args.camera,
+            "crop": args.crop,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
-    print(f"{args.task}: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
+    print(f"{args.task}, {args.camera} camera: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
           f"{args.steps} steps at batch {args.batch}, {args.threads} thread(s)")
     print(f"always the training mean: median {np.median(baseline):.1f} cm, p90 {np.percentile(baseline, 90):.1f} cm")
     rows["look_alikes"] = []
@@ -181,23 +203,26 @@ def main() -> None:
               "configurations")
     print()
     print("| size | median error (cm) | p90 (cm) | median \\|dx\\| | median \\|dy\\| | "
-          + " | ".join(f"{n} median" for n in names) + " | train s |")
-    print("|---|---|---|---|---|" + "---|" * len(names) + "---|")
+          + " | ".join(f"{n} median" for n in names) + " | fit on its training set | train s |")
+    print("|---|---|---|---|---|" + "---|" * len(names) + "---|---|")
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
-        images, test_images = render_set(task, train, size), render_set(task, test, size)
+        images, test_images = (render_set(task, c, size, args.camera) for c in (train, test))
         if args.window is not None:
-            top, left, h, w = workspace_window(task, front_camera(), size, args.window)
+            top, left, h, w = workspace_window(task, camera_named(args.camera), size, args.window)
             images, test_images = (a[:, top:top + h, left:left + w].copy() for a in (images, test_images))
             text = f"{text} window {[top, left, h, w]}"
-        pred, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages)
+        pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
+                             args.crop)
         err = errors_cm(pred, y_test)
         per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
         axes = axis_errors_cm(pred, y_test)
+        fit_cm = float(np.median(errors_cm(fit, y)))
         rows["sizes"][text] = {"median_cm": float(np.median(err)), "p90_cm": float(np.percentile(err, 90)),
+                               "train_fit_median_cm": fit_cm,
                                "axis_median_cm": axes, "per_object_median_cm": per, "train_s": round(seconds, 1)}
         print(f"| {text} | {np.median(err):.1f} | {np.percentile(err, 90):.1f} | {axes['x']:.1f} | {axes['y']:.1f} | "
-              + " | ".join(f"{per[n]:.1f}" for n in names) + f" | {seconds:.0f} |", flush=True)
+              + " | ".join(f"{per[n]:.1f}" for n in names) + f" | {fit_cm:.1f} | {seconds:.0f} |", flush=True)
     if args.out:
         args.out.write_text(json.dumps(rows, indent=1) + "\n")
 
