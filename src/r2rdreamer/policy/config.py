@@ -63,6 +63,12 @@ class PolicyTrainConfig:
             step of the saved preprocessor, so training, ``policy eval`` and anything that loads
             the run see the same window. A window on the table gives the objects more pixels per
             pixel of compute than the whole frame at a higher size; ``None``: the whole image.
+        image_resize: Diffusion Policy only: ``[height, width]``, the size in pixels its image
+            encoder resizes the (cropped) images to before anything else (lerobot's
+            ``resize_shape``, bilinear with antialiasing; the random crop is then ``CROP`` of the
+            resized image). A camera's full-resolution recording, the resolution augmentation
+            lifts depth and re-renders the arm at, then trains a small-image policy, and
+            ``policy eval`` renders at the recording's size; ``None``: the images as recorded.
     """
 
     preset: str = "cpu"
@@ -85,6 +91,7 @@ class PolicyTrainConfig:
     state_noise: float = 0.0
     encoder_stages: int | None = None
     image_crop: tuple[int, int, int, int] | None = None
+    image_resize: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -111,6 +118,16 @@ class PolicyTrainConfig:
             if crop[0] < 0 or crop[1] < 0 or crop[2] < MIN_CROP_SIDE or crop[3] < MIN_CROP_SIDE:
                 raise ValueError(f"image_crop must have top, left >= 0 and a height and width of at least "
                                  f"{MIN_CROP_SIDE} pixels, got {list(crop)}")
+        if self.image_resize is not None:
+            if POLICY_TYPES[self.preset] != "diffusion":
+                raise ValueError(f"image_resize is a Diffusion Policy setting; preset {self.preset!r} resizes "
+                                 "its images itself")
+            size = self.image_resize
+            if (not isinstance(size, (list, tuple)) or len(size) != 2
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in size)):
+                raise ValueError(f"image_resize must be [height, width] in pixels, got {size!r}")
+            if min(size) < MIN_CROP_SIDE:
+                raise ValueError(f"image_resize must be at least {MIN_CROP_SIDE} pixels on each side, got {list(size)}")
         if self.ema is not None and not 0.0 < self.ema < 1.0:
             raise ValueError(f"ema must be in (0, 1) or null, got {self.ema}")
         if self.lr_schedule not in ("constant", "cosine"):

@@ -31,12 +31,16 @@ class BuiltPolicy:
 
 
 def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyTrainConfig, device: str):
-    """lerobot's ``DiffusionConfig`` for the preset, with a crop of ``CROP`` of the image."""
+    """lerobot's ``DiffusionConfig`` for the preset, with a crop of ``CROP`` of the image (of the
+    image resized to ``config.image_resize`` when given: the encoder's own ``resize_shape``)."""
     from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 
     h, w = image_hw
-    settings = {**PRESETS[config.preset], "crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4),
-                **typed_settings(DiffusionConfig, config.overrides or {}, "overrides")}
+    if config.image_resize is None:
+        view = {"crop_shape": (int(h * CROP) // 4 * 4, int(w * CROP) // 4 * 4)}
+    else:  # the encoder resizes first, then crops CROP of the resized image (lerobot derives the crop)
+        view = {"resize_shape": tuple(config.image_resize), "crop_ratio": CROP, "crop_shape": None}
+    settings = {**PRESETS[config.preset], **view, **typed_settings(DiffusionConfig, config.overrides or {}, "overrides")}
     try:
         return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
     except (TypeError, ValueError) as err:
