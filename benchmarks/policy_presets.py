@@ -54,6 +54,11 @@ VARIANTS: dict[str, dict] = {
     # 64x64 and 1.2 px here (benchmarks/action_tolerance.py)
     "window128": {"size": "128x128", "window": 0.15, "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999,
                   "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
+    # cut64's policy on 128x128 recordings, resized to 64x64 by its encoder (policy train's image_resize):
+    # the augmentation lifts 128x128 depth and re-renders the arm at 128x128, which at 64x64 comes out
+    # 5 dB closer to the simulator's own frames than augmenting a 64x64 source (benchmarks/augment_resolution.py)
+    "cut64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
+                  "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
