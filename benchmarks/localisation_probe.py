@@ -19,6 +19,9 @@ image to the window that holds the workspace up to ``Z_TOP`` metres (``benchmark
 what ``policy train``'s ``image_crop`` would be given). ``--crop`` sets the encoder's own crop:
 ``random`` in training and centre at inference (the policy's default), ``centre`` always, or
 ``none`` (the whole image); a policy gets the same through its ``overrides`` (``CROPS``).
+``--train-dataset PATH`` trains on a dataset's scenes instead (each episode's first frame and
+initial object poses; an augmented dataset's edited scenes), tested on the same simulator
+renders; ``--resize WxH`` resizes every image as ``policy train``'s ``image_resize`` does.
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -27,7 +30,8 @@ the policy's training, not the pixels.
 
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
-        [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random] [--out FILE.json]
+        [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random]
+        [--train-dataset PATH] [--resize WxH] [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -74,6 +78,27 @@ def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[in
         return np.stack(frames)
     finally:
         env.close()
+
+
+def dataset_set(path: Path, camera: str, count: int | None) -> tuple[list[dict[str, np.ndarray]], np.ndarray]:
+    """The initial object poses and ``camera``'s first frame, ``uint8 (N, H, W, 3)``, of the first
+    ``count`` (None: every) episodes of a dataset with simulator provenance (an augmented one's
+    poses with their edit applied)."""
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.coverage import dataset_placements
+
+    poses = dataset_placements(path)[:count]
+    reader = open_dataset(path)
+    frames = [np.asarray(reader.episode(i).cameras[camera].rgb[0]) for i in range(len(poses))]
+    return poses, np.stack(frames)
+
+
+def resize_set(images: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``uint8 (N, H, W, 3)`` images resized to ``size`` (width, height) as the policy's encoder
+    resizes them (``image_resize``: bilinear, antialiased)."""
+    x = torch.from_numpy(images).permute(0, 3, 1, 2).float()
+    y = torch.nn.functional.interpolate(x, size=(size[1], size[0]), mode="bilinear", antialias=True)
+    return y.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
 
 
 def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes: bool = False) -> np.ndarray:
@@ -175,12 +200,20 @@ def main() -> None:
     ap.add_argument("--crop", choices=tuple(CROPS), default="random",
                     help="the encoder's crop: random in training (the policy's default), always centre, or none")
     ap.add_argument("--camera", default="front", help="the simulator camera to probe (front, side, high, low)")
+    ap.add_argument("--train-dataset", type=Path,
+                    help="train on the first frames and initial object poses of this dataset's episodes "
+                         "(an augmented one: its edited scenes), the first --train of them")
+    ap.add_argument("--resize", metavar="WxH", help="resize every image to this size (policy train's image_resize)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     task = make_task(args.task)
-    train = [task.sample_poses(np.random.default_rng(TRAIN_SEED_BASE + args.seed * 10_000 + i), "workspace")
-             for i in range(args.train)]
+    if args.train_dataset is not None:
+        train, dataset_images = dataset_set(args.train_dataset, args.camera, args.train)
+        args.train = len(train)
+    else:
+        train = [task.sample_poses(np.random.default_rng(TRAIN_SEED_BASE + args.seed * 10_000 + i), "workspace")
+                 for i in range(args.train)]
     test = task.evaluation_set()
     y, y_test = targets(task, train, args.order_look_alikes), targets(task, test, args.order_look_alikes)
     names = [o.name for o in task.objects]
@@ -188,7 +221,8 @@ def main() -> None:
     rows = {"task": args.task, "order_look_alikes": args.order_look_alikes, "train": args.train, "test": len(test),
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
             "encoder_stages": args.encoder_stages, "window_z_top": args.window, "camera": args.camera,
-            "crop": args.crop,
+            "crop": args.crop, "train_dataset": str(args.train_dataset) if args.train_dataset else None,
+            "resize": args.resize,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}, {args.camera} camera: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
@@ -207,11 +241,22 @@ def main() -> None:
     print("|---|---|---|---|---|" + "---|" * len(names) + "---|---|")
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
-        images, test_images = (render_set(task, c, size, args.camera) for c in (train, test))
+        test_images = render_set(task, test, size, args.camera)
+        if args.train_dataset is None:
+            images = render_set(task, train, size, args.camera)
+        elif dataset_images.shape[1:3] != (size[1], size[0]):
+            raise SystemExit(f"--train-dataset's images are {dataset_images.shape[2]}x{dataset_images.shape[1]}, "
+                             f"not {text}: give that size to --sizes")
+        else:
+            images = dataset_images
         if args.window is not None:
             top, left, h, w = workspace_window(task, camera_named(args.camera), size, args.window)
             images, test_images = (a[:, top:top + h, left:left + w].copy() for a in (images, test_images))
             text = f"{text} window {[top, left, h, w]}"
+        if args.resize is not None:
+            to = tuple(int(v) for v in args.resize.lower().split("x"))
+            images, test_images = resize_set(images, to), resize_set(test_images, to)
+            text = f"{text} resized to {args.resize}"
         pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
                              args.crop)
         err = errors_cm(pred, y_test)
