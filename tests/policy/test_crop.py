@@ -71,32 +71,21 @@ def test_a_resized_policy_sees_its_window_at_its_size(dataset, tmp_path):
 
 
 @pytest.mark.parametrize("setting, message", [
-    ("preset: cpu\nimage_resize: [8, 32]", "at least 16 pixels"),
-    ("preset: cpu\nimage_resize: [32]", "must have 2 entries"),
-    ("preset: cpu\nimage_resize: [32, 32.5]", "must be a number (integer)"),
-    ("preset: pi0\nimage_resize: [32, 32]", "resizes its images itself"),
+    ("image_crop: [0, 0, 65, 64]", "reaches outside the camera's 64x64 images"),
+    ("image_crop: [10, 10, 16, 60]", "reaches outside the camera's 64x64 images"),
+    ("image_crop: [0, 0, 32]", "must have 4 entries"),
+    ("image_crop: [0, 0, 32.5, 32]", "must be a number (integer)"),
+    ("image_crop: [-1, 0, 32, 32]", "top, left >= 0"),
+    ("image_crop: [0, 0, 8, 32]", "at least 16 pixels"),
+    ("image_resize: [8, 32]", "at least 16 pixels"),
+    ("image_resize: [32]", "must have 2 entries"),
+    ("image_resize: [32, 32.5]", "must be a number (integer)"),
+    ("image_resize: [32, 32]\npreset: pi0", "resizes its images itself"),
 ])
-def test_bad_image_resizes_exit_2_naming_the_field(dataset, tmp_path, capsys, setting, message):
+def test_bad_views_exit_2_naming_the_field(dataset, tmp_path, capsys, setting, message):
     bad = tmp_path / "bad.yaml"
-    bad.write_text(setting + "\n")
+    bad.write_text(setting if "preset" in setting else f"preset: cpu\n{setting}\n")
     assert main(["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--config", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert message in err and "image_resize" in err and err.count("\n") == 1, err
-    assert not (tmp_path / "r").exists()
-
-
-@pytest.mark.parametrize("crop, message", [
-    ("[0, 0, 65, 64]", "reaches outside the camera's 64x64 images"),
-    ("[10, 10, 16, 60]", "reaches outside the camera's 64x64 images"),
-    ("[0, 0, 32]", "must have 4 entries"),
-    ("[0, 0, 32.5, 32]", "must be a number (integer)"),
-    ("[-1, 0, 32, 32]", "top, left >= 0"),
-    ("[0, 0, 8, 32]", "at least 16 pixels"),
-])
-def test_bad_image_crops_exit_2_naming_the_field(dataset, tmp_path, capsys, crop, message):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(f"preset: cpu\nimage_crop: {crop}\n")
-    assert main(["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--config", str(bad)]) == 2
-    err = capsys.readouterr().err
-    assert message in err and "image_crop" in err and err.count("\n") == 1, err
+    assert message in err and setting.split(":")[0] in err and err.count("\n") == 1, err
     assert not (tmp_path / "r").exists()
