@@ -22,7 +22,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "pi0": dict(paligemma_variant="gemma_2b", action_expert_variant="gemma_300m", chunk_size=50, n_action_steps=50),
 }
 POLICY_TYPES = {"cpu": "diffusion", "standard": "diffusion", "pi0": "pi0"}  # lerobot's policy type per preset
-MIN_CROP_SIDE = 16  # the smallest image_crop side (the random crop and ResNet's stride need a few pixels)
+MIN_CROP_SIDE = 16  # the smallest image_crop or image_resize side (the random crop and ResNet's stride need a few pixels)
 CROP = 0.9  # random crop share of the image in training (centre crop at inference), as Diffusion Policy does
 
 
