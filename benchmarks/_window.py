@@ -21,11 +21,26 @@ from r2rdreamer.geometry.camera import project, transform_points
 from r2rdreamer.geometry.se3 import invert
 
 
+def camera_named(name: str):
+    """The simulator camera ``name`` (a ``CameraSpec`` that ``sim record --cameras`` knows)."""
+    from r2rdreamer.sim.world import CAMERAS
+
+    return next(c for c in CAMERAS if c.name == name)
+
+
 def front_camera():
     """The simulator's ``front`` camera (``CameraSpec``), the one the protocol's policies see."""
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+    return camera_named("front")
 
-    return next(c for c in DEFAULT_CAMERAS if c.name == "front")
+
+def encoder_resize(images: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``(N, H, W, C)`` images resized to ``size`` (width, height) as the policy's encoder does
+    under ``image_resize`` (bilinear, antialiased), float32 in the input's units."""
+    import torch
+
+    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32)).permute(0, 3, 1, 2)
+    y = torch.nn.functional.interpolate(x, size=(size[1], size[0]), mode="bilinear", antialias=True)
+    return y.permute(0, 2, 3, 1).numpy()
 
 
 def workspace_window(task, camera, size: tuple[int, int], z_top: float = 0.2,

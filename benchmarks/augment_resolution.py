@@ -30,25 +30,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from table1 import workspace_run_config  # noqa: E402  (benchmarks/ is not a package)
+from _window import encoder_resize  # noqa: E402  (benchmarks/ is not a package)
+from table1 import workspace_run_config  # noqa: E402
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
 
 
 def cli(*args: str) -> str:
     return subprocess.run([EXE, *args], capture_output=True, text=True, check=True).stdout
-
-
-def resized(frames: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """``(T, H, W, C)`` frames resized to ``size`` (width, height) the way the policy's encoder
-    does (bilinear, antialiased), as float32 in the input's units."""
-    x = torch.from_numpy(np.ascontiguousarray(frames, dtype=np.float32)).permute(0, 3, 1, 2)
-    w, h = size
-    y = torch.nn.functional.interpolate(x, size=(h, w), mode="bilinear", antialias=True, align_corners=False)
-    return y.permute(0, 2, 3, 1).numpy()
 
 
 def compare(augmented: Path, truth: Path, size: tuple[int, int]) -> dict[str, float]:
@@ -62,8 +53,8 @@ def compare(augmented: Path, truth: Path, size: tuple[int, int]) -> dict[str, fl
     for i in range(len(aug)):
         a, t = aug.episode(i).cameras["front"], ref.episode(i).cameras["front"]
         for rgb, truth_rgb, mask in zip(a.rgb, t.rgb, t.masks):  # a frame at a time: memory stays flat
-            out, gt = resized(rgb[None], size)[0], resized(truth_rgb[None], size)[0]
-            objects = resized((mask > 0).reshape(1, *mask.shape[:2], 1), size)[0, ..., 0] > 0.5
+            out, gt = encoder_resize(rgb[None], size)[0], encoder_resize(truth_rgb[None], size)[0]
+            objects = encoder_resize((mask > 0).reshape(1, *mask.shape[:2], 1), size)[0, ..., 0] > 0.5
             d2 = ((out - gt) ** 2).sum(-1)
             sse["frame"] += float(d2.sum())
             count["frame"] += d2.size * 3

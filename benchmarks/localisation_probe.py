@@ -51,19 +51,12 @@ from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
 
-from _window import workspace_window  # benchmarks/ is on the path when run as a script
+from _window import camera_named, encoder_resize, workspace_window  # benchmarks/ is on the path when run as a script
 
 # --crop: the policy's overrides for each choice (random in training and centre at inference is
 # Diffusion Policy's; ``centre`` crops the same window always; ``none`` sees the whole image)
 CROPS = {"random": {}, "centre": {"crop_is_random": False}, "none": {"crop_shape": None}}
 TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
-
-
-def camera_named(name: str):
-    """The simulator camera ``name`` (a ``CameraSpec`` of ``sim record --cameras``)."""
-    from r2rdreamer.sim.world import CAMERAS
-
-    return next(c for c in CAMERAS if c.name == name)
 
 
 def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int],
@@ -91,14 +84,6 @@ def dataset_set(path: Path, camera: str, count: int | None) -> tuple[list[dict[s
     reader = open_dataset(path)
     frames = [np.asarray(reader.episode(i).cameras[camera].rgb[0]) for i in range(len(poses))]
     return poses, np.stack(frames)
-
-
-def resize_set(images: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """``uint8 (N, H, W, 3)`` images resized to ``size`` (width, height) as the policy's encoder
-    resizes them (``image_resize``: bilinear, antialiased)."""
-    x = torch.from_numpy(images).permute(0, 3, 1, 2).float()
-    y = torch.nn.functional.interpolate(x, size=(size[1], size[0]), mode="bilinear", antialias=True)
-    return y.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
 
 
 def targets(task, configurations: list[dict[str, np.ndarray]], order_look_alikes: bool = False) -> np.ndarray:
@@ -255,7 +240,7 @@ def main() -> None:
             text = f"{text} window {[top, left, h, w]}"
         if args.resize is not None:
             to = tuple(int(v) for v in args.resize.lower().split("x"))
-            images, test_images = resize_set(images, to), resize_set(test_images, to)
+            images, test_images = (encoder_resize(a, to).round().astype(np.uint8) for a in (images, test_images))
             text = f"{text} resized to {args.resize}"
         pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
                              args.crop)
