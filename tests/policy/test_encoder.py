@@ -81,3 +81,17 @@ def test_bad_encoder_stages_exit_2_naming_the_field(dataset, tmp_path, capsys, t
     assert main(["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--config", str(bad)]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()
+
+
+def test_a_warm_restart_from_a_checkpoint_of_other_shapes_exits_2(two_demos, tmp_path, capsys):
+    from r2rdreamer.policy.train import train_policy
+
+    run = train_policy(two_demos, tmp_path / "run", PolicyTrainConfig(steps=1, overrides={"down_dims": [16, 32, 64]}),
+                       log=lambda line: None)
+    other = tmp_path / "other.yaml"
+    other.write_text(f"preset: cpu\npretrained: {run / 'policy'}\noverrides: {{down_dims: [8, 16, 32]}}\n")
+    capsys.readouterr()
+    assert main(["policy", "train", str(two_demos), "--out", str(tmp_path / "r"), "--config", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "does not fit this config" in err and "size mismatch" in err and err.count("\n") == 1
+    assert str(run / "policy") in err and not (tmp_path / "r").exists()

@@ -116,7 +116,17 @@ def _load(cls, cfg, pretrained: str | None, load=None):
     path = Path(pretrained)
     if not (path / "config.json").is_file() or not (path / "model.safetensors").is_file():
         raise InputError("not a lerobot policy checkpoint (config.json, model.safetensors)", str(path))
-    return (load or cls.from_pretrained)(path, config=cfg)
+    try:
+        return (load or cls.from_pretrained)(path, config=cfg)
+    except RuntimeError as err:  # torch's strict load: shapes or names other than this config's
+        raise InputError(f"checkpoint does not fit this config: {_first_mismatch(str(err))}", str(path)) from None
+
+
+def _first_mismatch(message: str) -> str:
+    """The first of the problems torch's ``load_state_dict`` lists in ``message``, and how many more."""
+    lines = [line.strip() for line in message.splitlines()[1:] if line.strip()] or [message.strip()]
+    more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+    return lines[0].rstrip(".") + more
 
 
 def delta_timestamps(cfg, inputs, fps: float) -> dict[str, list[float]]:
