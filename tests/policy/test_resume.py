@@ -2,9 +2,11 @@
 uninterrupted run ends with: mid-epoch and at an epoch's end, EMA, cosine schedule and
 state noise included."""
 
+import json
 from dataclasses import replace
 
 import pytest
+import torch
 from safetensors.torch import load_file
 
 from r2rdreamer.cli import main
@@ -51,8 +53,12 @@ def test_a_killed_training_resumes_to_the_uninterrupted_weights(dataset, tmp_pat
         train_policy(dataset, run, config, log=lambda line: (lines.append(line), killed_at(6)(line)))
     assert lines[0].startswith("resuming at step 4 ")
     lines.clear()
+    saved_s = torch.load(staging / checkpoint.STATE_FILE, weights_only=True)["progress"]["seconds"]
     train_policy(dataset, run, config, log=lines.append)  # resumed at the end of an epoch
     assert lines[0].startswith("resuming at step 6 ")
+    meta = json.loads((run / "run.json").read_text())  # the time of the processes before counts too
+    assert 0 < saved_s < meta["seconds"] and meta["resumed_at_step"] == 6
+    assert json.loads((whole / "run.json").read_text())["resumed_at_step"] is None
 
     a, b = load_file(whole / "policy" / "model.safetensors"), load_file(run / "policy" / "model.safetensors")
     assert a.keys() == b.keys()

@@ -37,7 +37,8 @@ def training_key(dataset: Path, config: PolicyTrainConfig) -> str:
 @dataclass
 class Progress:
     """Where a training stands: ``step`` optimiser steps done, ``batches`` of them in the current
-    epoch, whose order the loader's generator drew from ``epoch_rng``; ``losses`` per step."""
+    epoch, whose order the loader's generator drew from ``epoch_rng``; ``losses`` per step;
+    ``seconds`` of training loop (all processes so far) that made this state."""
 
     step: int
     batches: int
@@ -45,6 +46,7 @@ class Progress:
     losses: list[float]
     torch_rng: torch.Tensor
     cuda_rng: list[torch.Tensor] | None = None
+    seconds: float = 0.0  # absent from checkpoints written before it was kept: 0
 
 
 def save(folder: Path, key: str, progress: Progress, model: torch.nn.Module, optimizer: torch.optim.Optimizer,

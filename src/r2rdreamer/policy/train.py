@@ -154,6 +154,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     if resumed is not None:
         log(f"resuming at step {resumed.step} from {tmp / checkpoint.STATE_FILE}")
     step, losses = (resumed.step, list(resumed.losses)) if resumed else (0, [])
+    resumed_at, before = (resumed.step, resumed.seconds) if resumed else (None, 0.0)
     t0 = time.perf_counter()
 
     def late() -> bool:
@@ -183,7 +184,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             step, done = step + 1, done + 1
             stop = step >= config.steps or late()
             if step % config.save_every == 0 and not stop:
-                progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device))
+                progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device),
+                                               seconds=before + time.perf_counter() - t0)
                 checkpoint.save(tmp, key, progress, policy, opt, schedule, ema)
             if step % config.save_every == 0 or stop:
                 log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f} ({time.perf_counter() - t0:.0f} s)")
@@ -204,7 +206,9 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     run = {"dataset": str(dataset.resolve()), "policy": policy.config.type, "camera_key": key_camera, "image_hw": list(image_hw), "fps": fps,
            "task": task, "instruction": first.task, "action_spec": first.action_spec.to_dict(),
            "policy_action_spec": actions.policy.to_dict(),
-           "max_episode_frames": int(max(lengths)), "steps": step, "seconds": round(time.perf_counter() - t0, 1),
+           "max_episode_frames": int(max(lengths)), "steps": step,
+           "seconds": round(before + time.perf_counter() - t0, 1),  # every process's loop, up to its checkpoint
+           "resumed_at_step": resumed_at,
            "episodes": len(lengths), "frames": int(sum(lengths)),
            "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
