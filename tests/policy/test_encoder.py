@@ -95,3 +95,22 @@ def test_a_warm_restart_from_a_checkpoint_of_other_shapes_exits_2(two_demos, tmp
     err = capsys.readouterr().err
     assert "does not fit this config" in err and "size mismatch" in err and err.count("\n") == 1
     assert str(run / "policy") in err and not (tmp_path / "r").exists()
+
+
+def test_only_a_state_dict_mismatch_becomes_an_input_error(tmp_path):
+    from r2rdreamer.core.errors import InputError
+    from r2rdreamer.policy.models import STATE_DICT_ERROR, _load
+
+    for name in ("config.json", "model.safetensors"):
+        (tmp_path / name).write_text("{}")
+
+    def failing(message):
+        def load(path, config=None):
+            raise RuntimeError(message)
+        return load
+
+    with pytest.raises(RuntimeError, match="out of memory"):  # another failure is not called a mismatch
+        _load(None, None, str(tmp_path), load=failing("CUDA out of memory"))
+    report = f"{STATE_DICT_ERROR} for DiffusionPolicy:\n\tsize mismatch for a: x.\n\tMissing key(s): b."
+    with pytest.raises(InputError, match=r"does not fit this config: size mismatch for a: x \(and 1 more\)"):
+        _load(None, None, str(tmp_path), load=failing(report))

@@ -108,6 +108,10 @@ def _build_pi0(config: PolicyTrainConfig, inputs, outputs, stats: dict, device: 
     return BuiltPolicy(policy, pre, post, preset.build(params), preset.grad_clip_norm)
 
 
+# how torch's strict ``load_state_dict`` opens its report of shapes or names other than the model's
+STATE_DICT_ERROR = "Error(s) in loading state_dict"
+
+
 def _load(cls, cfg, pretrained: str | None, load=None):
     """A fresh ``cls(cfg)``, or the ``pretrained`` checkpoint through ``load`` (default: lerobot's
     ``from_pretrained``) with ``cfg`` as its config."""
@@ -118,7 +122,9 @@ def _load(cls, cfg, pretrained: str | None, load=None):
         raise InputError("not a lerobot policy checkpoint (config.json, model.safetensors)", str(path))
     try:
         return (load or cls.from_pretrained)(path, config=cfg)
-    except RuntimeError as err:  # torch's strict load: shapes or names other than this config's
+    except RuntimeError as err:
+        if not str(err).startswith(STATE_DICT_ERROR):  # not a mismatch (e.g. out of memory): as it is
+            raise
         raise InputError(f"checkpoint does not fit this config: {_first_mismatch(str(err))}", str(path)) from None
 
 
