@@ -1,6 +1,6 @@
 """A killed policy training resumes from its last checkpoint and ends with the weights an
 uninterrupted run ends with: mid-epoch and at an epoch's end, EMA, cosine schedule and
-state noise included."""
+state noise and the object loss included."""
 
 import json
 from dataclasses import replace
@@ -40,7 +40,7 @@ def frames(dataset) -> int:
 def test_a_killed_training_resumes_to_the_uninterrupted_weights(dataset, tmp_path):
     # an epoch of 3 batches: checkpoints at step 2, 4 (mid-epoch) and 6 (an epoch's last batch)
     config = PolicyTrainConfig(steps=8, save_every=2, batch=frames(dataset) // 3, ema=0.99, lr_schedule="cosine",
-                               warmup_steps=2, seed=5, overrides=SMALL, state_noise=0.1)
+                               warmup_steps=2, seed=5, overrides=SMALL, state_noise=0.1, object_loss=0.5)
     whole = train_policy(dataset, tmp_path / "whole", config, log=lambda line: None)
 
     run = tmp_path / "run"

@@ -69,6 +69,11 @@ class PolicyTrainConfig:
             resized image). A camera's full-resolution recording, the resolution augmentation
             lifts depth and re-renders the arm at, then trains a small-image policy, and
             ``policy eval`` renders at the recording's size; ``None``: the images as recorded.
+        object_loss: Diffusion Policy only: the weight of an auxiliary loss that teaches the image
+            encoder where the task's objects start (``r2rdreamer.policy.objects``: a linear head on
+            its features regresses every object's initial world (x, y), standardised, on the frames
+            before the first grasp), added to the denoising loss; the head is not part of the saved
+            policy. Needs datasets with simulator provenance. 0: off.
     """
 
     preset: str = "cpu"
@@ -92,6 +97,7 @@ class PolicyTrainConfig:
     encoder_stages: int | None = None
     image_crop: tuple[int, int, int, int] | None = None
     image_resize: tuple[int, int] | None = None
+    object_loss: float = 0.0
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -105,6 +111,10 @@ class PolicyTrainConfig:
             raise ValueError(f"min_range must be >= 0, got {self.min_range}")
         if not self.state_noise >= 0:
             raise ValueError(f"state_noise must be >= 0, got {self.state_noise}")
+        if not self.object_loss >= 0:
+            raise ValueError(f"object_loss must be >= 0, got {self.object_loss}")
+        if self.object_loss and POLICY_TYPES[self.preset] != "diffusion":
+            raise ValueError(f"object_loss is a Diffusion Policy setting; preset {self.preset!r} has none")
         if self.encoder_stages is not None:
             if POLICY_TYPES[self.preset] != "diffusion":
                 raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")

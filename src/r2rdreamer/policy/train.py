@@ -32,6 +32,7 @@ from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
 from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
+from r2rdreamer.policy.objects import ObjectTeacher, object_targets
 
 IMAGE_PREFIX = "observation.images."
 STATE_KEY = "observation.state"
@@ -136,6 +137,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     stats.update({k: floor_spread(stats[k], config.min_range) for k in (STATE_KEY, "action")})
     built = build_policy(config, inputs, outputs, seen_hw, stats, device)
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
+    objects = object_targets(dataset) if config.object_loss else None  # refused before anything is written
     fps = meta.fps
     deltas = delta_timestamps(policy.config, inputs, fps)
     if saved is None:
@@ -148,9 +150,11 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     order = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
                                          generator=order, num_workers=0)
+    teacher = ObjectTeacher.make(objects, policy, opt, config.object_loss) if objects is not None else None
+    trained = teacher.bundle(policy) if teacher else policy  # what a checkpoint holds: the head too
     schedule = lr_schedule(opt, config)
     ema = WeightAverage(policy, config.ema) if config.ema else None
-    resumed = checkpoint.restore(saved, policy, opt, schedule, ema) if saved is not None else None
+    resumed = checkpoint.restore(saved, trained, opt, schedule, ema) if saved is not None else None
     if resumed is not None:
         log(f"resuming at step {resumed.step} from {tmp / checkpoint.STATE_FILE}")
     step, losses = (resumed.step, list(resumed.losses)) if resumed else (0, [])
@@ -172,25 +176,30 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             resumed = None
         for batch in batches:
             loss, _ = policy.forward(noisy_state(pre(batch), config.state_noise))
+            denoising = float(loss.detach())  # the logged loss: the same figure with or without object_loss
+            if teacher is not None:
+                loss = loss + teacher.loss(batch)
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), built.clip_norm)
+            torch.nn.utils.clip_grad_norm_(trained.parameters(), built.clip_norm)
             opt.step()
             if schedule is not None:
                 schedule.step()
             if ema is not None:
                 ema.update(policy)
-            losses.append(float(loss.detach()))
+            losses.append(denoising)
             step, done = step + 1, done + 1
             stop = step >= config.steps or late()
             if step % config.save_every == 0 and not stop:
                 progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device),
                                                seconds=before + time.perf_counter() - t0)
-                checkpoint.save(tmp, key, progress, policy, opt, schedule, ema)
+                checkpoint.save(tmp, key, progress, trained, opt, schedule, ema)
             if step % config.save_every == 0 or stop:
                 log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f} ({time.perf_counter() - t0:.0f} s)")
             if stop:
                 break
+    if teacher is not None:
+        teacher.close()
     if ema is not None:  # the averaged weights are the policy
         ema.copy_to(policy)
     policy.save_pretrained(tmp / "policy")
@@ -213,7 +222,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
            "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
-           "image_encoder": encoder, "config": asdict(config)}
+           "image_encoder": encoder, "object_loss": teacher.summary() if teacher else None, "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
     loss_plot(losses, tmp / "loss.png")
