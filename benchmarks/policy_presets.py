@@ -59,6 +59,11 @@ VARIANTS: dict[str, dict] = {
     # 5 dB closer to the simulator's own frames than augmenting a 64x64 source (benchmarks/augment_resolution.py)
     "cut64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
                   "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "overrides": DDPM},
+    # cut64_128 with the auxiliary object-position loss (policy train's object_loss, weight 1): its encoder is
+    # taught where the objects start, as the localisation probe is, beside the denoising loss
+    "obj64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
+                  "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "object_loss": 1.0,
+                  "overrides": DDPM},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
