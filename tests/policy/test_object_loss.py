@@ -1,6 +1,7 @@
 """The auxiliary object-position loss of ``policy train`` (``PolicyTrainConfig.object_loss``)."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -71,11 +72,14 @@ def test_a_dataset_without_simulator_provenance_is_refused(written):
 
 def test_training_with_it_keeps_the_saved_policy_lerobots_and_reports_the_loss(two_demos, tmp_path):
     config = PolicyTrainConfig(steps=3, batch=8, seed=1, overrides=SMALL, object_loss=1.0)
-    run = train_policy(two_demos, tmp_path / "run", config, log=lambda line: None)
+    lines: list[str] = []
+    run = train_policy(two_demos, tmp_path / "run", replace(config, save_every=3), log=lines.append)
+    assert any(line.startswith("step 3: loss ") and ", object loss " in line for line in lines)
     meta = json.loads((run / "run.json").read_text())
     report = meta["object_loss"]
     assert report["weight"] == 1.0 and report["objects"] == ["white_box_a", "white_box_b", "black_box"]
     assert report["final_object_loss"] > 0 and np.isfinite(report["final_object_loss"])
+    assert report["frames_before_grasp"] > 0
     weights = load_file(run / "policy" / "model.safetensors")
     assert not any("object_head" in k for k in weights)
     plain = train_policy(two_demos, tmp_path / "plain", PolicyTrainConfig(steps=3, batch=8, seed=1, overrides=SMALL),

@@ -195,7 +195,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
                                                seconds=before + time.perf_counter() - t0)
                 checkpoint.save(tmp, key, progress, trained, opt, schedule, ema)
             if step % config.save_every == 0 or stop:
-                log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f} ({time.perf_counter() - t0:.0f} s)")
+                extra = f", object loss {np.mean(teacher.losses[-config.save_every:]):.4f}" if teacher else ""
+                log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f}{extra} ({time.perf_counter() - t0:.0f} s)")
             if stop:
                 break
     if teacher is not None:
