@@ -265,6 +265,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                  extra={**extra, "task_revision": make_task(task).revision, "setting": args.setting,
                                         "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
                                         "image_encoder": meta.get("image_encoder"),
+                                        "object_loss": meta.get("object_loss"),  # policy train's report, if on
                                         "training_process_seconds": meta["seconds"],  # every process's, if resumed
                                         "resumed_at_step": meta.get("resumed_at_step"),
                                         "policy_config": {k: v for k, v in meta["config"].items()
