@@ -340,6 +340,9 @@ def details(cells: dict, tasks: list[str]) -> str:
             cover = f", coverage {s.extra['coverage']:.2f}" if "coverage" in s.extra else ""
             at = s.extra.get("at_source")
             cover += f", {at['successes']}/{at['trials']} from its first training demo's configuration" if at else ""
+            teach = s.extra.get("object_loss")
+            cover += (f", object loss x{teach['weight']:g} (final {teach['final_object_loss']:.4f})"
+                      if teach and teach.get("final_object_loss") is not None else "")
             lines.append(f"  {task} {cell}: {s.steps} steps = {s.epochs:.1f} epochs, final loss {s.final_loss:.4f}, "
                          f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
                          + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
