@@ -1,6 +1,7 @@
 """The auxiliary object-position loss of ``policy train`` (``PolicyTrainConfig.object_loss``)."""
 
 import json
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -10,8 +11,9 @@ from safetensors.torch import load_file
 
 from r2rdreamer.cli import main
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.io.lerobot import SIDECAR
 from r2rdreamer.policy.config import PolicyTrainConfig
-from r2rdreamer.policy.objects import ObjectHead, ObjectTargets, first_grasps, object_loss, object_targets
+from r2rdreamer.policy.objects import ObjectHead, ObjectTargets, first_grasp, object_loss, object_targets
 from r2rdreamer.policy.train import train_policy
 from r2rdreamer.sim.coverage import dataset_placements
 from r2rdreamer.sim.tasks import make_task
@@ -24,10 +26,9 @@ def targets(grasp: list[int]) -> ObjectTargets:
     return ObjectTargets(("a",), t, np.zeros(2), np.ones(2), np.array(grasp))
 
 
-def test_first_grasps_is_each_episodes_first_closing_frame_or_its_length():
-    episode = np.array([0, 0, 0, 0, 1, 1, 1])
-    gripper = np.array([0.0, 0.2, 1.0, 1.0, 0.0, 0.1, 0.4])
-    assert first_grasps(episode, gripper, 2).tolist() == [2, 3]
+def test_the_first_grasp_is_the_first_closing_frame_or_the_episodes_length():
+    assert first_grasp(np.array([0.0, 0.2, 1.0, 1.0])) == 2
+    assert first_grasp(np.array([0.0, 0.1, 0.4])) == 3
 
 
 def test_the_loss_counts_only_the_frames_before_the_grasp():
@@ -68,6 +69,17 @@ def test_targets_are_the_standardised_initial_positions_labelled_by_y(two_demos)
 def test_a_dataset_without_simulator_provenance_is_refused(written):
     with pytest.raises(InputError, match="no simulator provenance"):
         object_targets(written["lerobot"])
+
+
+def test_a_dataset_whose_actions_say_no_gripper_is_refused(two_demos, tmp_path):
+    copy = tmp_path / "no_spec"
+    shutil.copytree(two_demos, copy)
+    sidecar = copy / SIDECAR
+    doc = json.loads(sidecar.read_text())
+    del doc["action_spec"]  # the reader then calls the actions unspecified: no known gripper column
+    sidecar.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="no gripper column"):
+        object_targets(copy)
 
 
 def test_training_with_it_keeps_the_saved_policy_lerobots_and_reports_the_loss(two_demos, tmp_path):

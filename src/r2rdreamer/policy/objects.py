@@ -49,45 +49,39 @@ class ObjectTargets:
                 "frames_before_grasp": int(self.grasp_frame.sum())}
 
 
-def first_grasps(episode_index: np.ndarray, gripper: np.ndarray, episodes: int) -> np.ndarray:
-    """Per episode, the first frame (episode-relative) whose ``gripper`` command closes, or the
-    episode's length. ``episode_index``, ``gripper``: ``(N,)`` per dataset frame, in frame order."""
-    out = np.zeros(episodes, dtype=np.int64)
-    for e in range(episodes):
-        g = gripper[episode_index == e]
-        closed = np.flatnonzero(g > GRIP_CLOSED)
-        out[e] = closed[0] if closed.size else g.size
-    return out
+def first_grasp(gripper: np.ndarray) -> int:
+    """The first frame of an episode whose ``gripper`` command ``(T,)`` closes, or ``T``."""
+    closed = np.flatnonzero(np.asarray(gripper) > GRIP_CLOSED)
+    return int(closed[0]) if closed.size else int(np.asarray(gripper).size)
 
 
 def object_targets(dataset: Path) -> ObjectTargets:
-    """The targets of a LeRobot dataset whose every episode has simulator provenance; an
-    ``InputError`` naming the dataset otherwise (``object_loss`` needs to know where the objects
-    start, which only a simulator's record or an augmentation of one says)."""
-    import pyarrow.parquet as pq
-
+    """The targets of a LeRobot dataset whose every episode has simulator provenance and a
+    gripper column in its actions; an ``InputError`` naming the dataset otherwise
+    (``object_loss`` needs to know where the objects start, which only a simulator's record or
+    an augmentation of one says, and when the first grasp may move one)."""
     from r2rdreamer.io import open_dataset
     from r2rdreamer.sim.provenance import has_sim_block, start_state
     from r2rdreamer.sim.tasks import make_task
 
     reader = open_dataset(Path(dataset))
-    starts = []
+    starts, grasp = [], []
     for i in range(len(reader)):
         episode = reader.episode(i)
         if not has_sim_block(episode.provenance.extra):
             raise InputError(f"episode {i} has no simulator provenance: object_loss needs every episode's initial "
                              "object poses", str(dataset))
+        spec = episode.action_spec
+        if spec.kind == "unspecified" or not spec.gripper:
+            raise InputError(f"episode {i}'s actions have no gripper column: object_loss counts the frames "
+                             "before the first grasp", str(dataset))
         starts.append(start_state(episode))
+        grasp.append(first_grasp(episode.actions[:, -1]))
     task = make_task(starts[0].task)
     names = tuple(o.name for o in task.objects)
     xy = np.array([[v for n in names for v in task.by_position(s.poses)[n][:2, 3]] for s in starts])
     mean, std = xy.mean(0), np.maximum(xy.std(0), 1e-3)  # a fixed object (std 0) is not blown up
-    files = sorted((Path(dataset) / "data").rglob("*.parquet"))
-    tables = [pq.read_table(f, columns=["episode_index", "action"]) for f in files]
-    index = np.concatenate([t.column("episode_index").to_numpy() for t in tables])
-    gripper = np.asarray([row[-1] for t in tables for row in t.column("action").to_pylist()])
-    grasp = first_grasps(index, gripper, len(starts))
-    return ObjectTargets(names, ((xy - mean) / std).astype(np.float32), mean, std, grasp)
+    return ObjectTargets(names, ((xy - mean) / std).astype(np.float32), mean, std, np.asarray(grasp, dtype=np.int64))
 
 
 class ObjectHead(torch.nn.Module):
