@@ -52,13 +52,9 @@ import sys
 import time
 from pathlib import Path
 
-from r2rdreamer.utils.stats import newcombe, wilson
+from _table1_report import CELLS, L1_TRIALS, details, ladder, plot, preset_rows, table
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
-CELLS = ("1", "1+aug", "1+aug-wan", "5", "15", "30")
-LABELS = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer (classical)",
-          "1+aug-wan": "1 source + R2RDreamer (wan)"}
-L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
 CELLS_DIR = Path("docs/results/cells")
 PROTOCOL_VARIANT = "long64"  # the setting whose cells make the committed table (docs/results/cells/)
 PRESETS_ROWS = Path(__file__).resolve().parents[1] / "docs" / "results" / "presets.jsonl"
@@ -270,100 +266,6 @@ def run_cell(task: str, cell: str, root: Path, args):
                                         "resumed_at_step": meta.get("resumed_at_step"),
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
-
-
-def table(cells: dict, tasks: list[str]) -> str:
-    """Full task success per cell and task, and the ``1+aug`` minus ``1`` differences."""
-    lines = ["| data | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 1) + "|"]
-    for cell in CELLS:
-        if not any((t, cell) in cells for t in tasks):
-            continue
-        row = []
-        for task in tasks:
-            s = cells.get((task, cell))
-            if s is None:
-                row.append("not run")
-                continue
-            lo, hi = wilson(s.successes, s.trials)
-            row.append(f"{100 * s.successes / s.trials:.1f}% ({s.successes}/{s.trials}; {100 * lo:.0f}-{100 * hi:.0f}%)")
-        lines.append(f"| {LABELS.get(cell, f'{cell} workspace demos')} | " + " | ".join(row) + " |")
-    diffs = []
-    for task in tasks:
-        a, b = cells.get((task, "1+aug")), cells.get((task, "1"))
-        if a and b:
-            d, lo, hi = newcombe(a.successes, a.trials, b.successes, b.trials)
-            diffs.append(f"{task}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
-    return "\n".join(lines) + ("\n\n1 source + R2RDreamer minus 1 source: " + "; ".join(diffs) if diffs else "")
-
-
-def ladder(cells: dict, tasks: list[str], presets: dict | None = None) -> str:
-    """L1 (memorisation) and L2 (generalisation is possible) per task, with their targets. L1 comes
-    from the task's cell 1, else from ``presets`` (``policy_presets.py``'s row of the same variant,
-    the same one-demo training and check)."""
-    l1, l2 = [], []
-    for task in tasks:
-        one, thirty = cells.get((task, "1")), cells.get((task, "30"))
-        at = one.extra.get("at_source") if one else None
-        row = (presets or {}).get(task)
-        if at:
-            l1.append(f"{task} {at['successes']}/{at['trials']}")
-        elif row:
-            l1.append(f"{task} {row['successes']}/{row['trials']} (policy_presets.py)")
-        else:
-            l1.append(f"{task} not run")
-        l2.append(f"{task} {thirty.successes}/{thirty.trials}" if thirty else f"{task} not run")
-    return (f"L1 memorisation, the 1-demo policy from its own configuration (target >= {L1_TARGET}/{L1_TRIALS} "
-            f"on every task): " + ", ".join(l1) + f"\nL2 generalisation, 30 workspace demos on the held-out set "
-            f"(target >= {L2_TARGET:.0%} on three of four tasks): " + ", ".join(l2))
-
-
-def preset_rows(path: Path, variant: str) -> dict:
-    """``policy_presets.py``'s committed rows of ``variant``, per task (the last one of each)."""
-    if not path.is_file():
-        return {}
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return {r["task"]: r for r in rows if r.get("variant") == variant}
-
-
-def details(cells: dict, tasks: list[str]) -> str:
-    """Per cell: epochs, final loss, wall time, device, coverage; the sub-goals reached."""
-    lines = []
-    for task in tasks:
-        for cell in CELLS:
-            s = cells.get((task, cell))
-            if s is None:
-                continue
-            stages: dict[str, int] = {}
-            for t in s.outcomes:
-                for name in t.get("stages") or ():
-                    stages[name] = stages.get(name, 0) + 1
-            cover = f", coverage {s.extra['coverage']:.2f}" if "coverage" in s.extra else ""
-            at = s.extra.get("at_source")
-            cover += f", {at['successes']}/{at['trials']} from its first training demo's configuration" if at else ""
-            teach = s.extra.get("object_loss")
-            cover += (f", object loss x{teach['weight']:g} (final {teach['final_object_loss']:.4f})"
-                      if teach and teach.get("final_object_loss") is not None else "")
-            lines.append(f"  {task} {cell}: {s.steps} steps = {s.epochs:.1f} epochs, final loss {s.final_loss:.4f}, "
-                         f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
-                         + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
-    return "\n".join(lines)
-
-
-def plot(cells: dict, task: str, path: Path) -> None:
-    """Success against the number of source demos: workspace demos as a line, 1 + R2RDreamer as
-    points at one source demo, 95% Wilson bars."""
-    from r2rdreamer.utils.plots import success_plot
-
-    def point(s) -> tuple[float, float, float, float]:
-        return (1.0 if s.cell.startswith("1") else float(s.cell), s.successes / s.trials, *wilson(s.successes, s.trials))
-
-    series = {"scripted demos (1 source; 5-30 over the workspace)":
-              [point(cells[task, c]) for c in ("1", "5", "15", "30") if (task, c) in cells]}
-    for cell in ("1+aug", "1+aug-wan"):
-        if (task, cell) in cells:
-            series[LABELS[cell]] = [point(cells[task, cell])]
-    success_plot(series, path, f"{task}: Diffusion Policy full success on the held-out configurations")
-    print(f"plot: {path}")
 
 
 def main() -> None:
