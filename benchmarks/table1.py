@@ -46,9 +46,11 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import shlex
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -65,13 +67,25 @@ def command(*args: str) -> str:
     return " ".join(["r2rdreamer", *map(shlex.quote, args)])
 
 
-def cli(log: list[str], *args: str) -> str:
-    """Run ``r2rdreamer ARGS`` (recorded in ``log``); stop the protocol on failure."""
+def cli(log: list[str], *args: str, echo: bool = False) -> str:
+    """Run ``r2rdreamer ARGS`` (recorded in ``log``); stop the protocol on failure. With ``echo``
+    its output lines are printed as they come (a training's progress), indented."""
     log.append(command(*args))
-    done = subprocess.run([EXE, *args], capture_output=True, text=True)
-    if done.returncode:
-        raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
-    return done.stdout
+    if not echo:
+        done = subprocess.run([EXE, *args], capture_output=True, text=True)
+        if done.returncode:
+            raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
+        return done.stdout
+    lines = []
+    with tempfile.TemporaryFile("w+") as err, subprocess.Popen(
+            [EXE, *args], stdout=subprocess.PIPE, stderr=err, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"}) as p:
+        for line in p.stdout:
+            lines.append(line)
+            print("  " + line, end="", flush=True)
+        if p.wait():
+            err.seek(0)
+            raise SystemExit(f"r2rdreamer {' '.join(args)} failed:\n{err.read()[-2000:]}")
+    return "".join(lines)
 
 
 def made(log: list[str], path: Path, *args: str) -> Path:
@@ -242,7 +256,7 @@ def run_cell(task: str, cell: str, root: Path, args):
         config = task_config(task, args)
         settings = ["--config", str(config)] if config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
-            *settings, *(["--preset", args.preset] if args.preset else []))
+            *settings, *(["--preset", args.preset] if args.preset else []), echo=True)
     train_s = time.perf_counter() - t0
     workers = ["--workers", str(args.eval_workers), "--batch", str(args.eval_batch)]
     cli(log, "policy", "eval", str(run), "--task", task, "--videos", "2", "--trials", str(args.trials), "--seed", "0",
