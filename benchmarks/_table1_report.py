@@ -4,6 +4,7 @@ success-vs-demos plot, all from cell summaries (``r2rdreamer.policy.cells.CellSu
 from __future__ import annotations
 
 import json
+import statistics
 from pathlib import Path
 
 from r2rdreamer.utils.stats import newcombe, wilson
@@ -68,7 +69,8 @@ def preset_rows(path: Path, variant: str) -> dict:
 
 
 def details(cells: dict, tasks: list[str]) -> str:
-    """Per cell: epochs, final loss, wall time, device, coverage; the sub-goals reached."""
+    """Per cell: epochs, final loss, wall time, device, coverage, where the first grasps closed; the
+    sub-goals reached."""
     lines = []
     for task in tasks:
         for cell in CELLS:
@@ -82,6 +84,7 @@ def details(cells: dict, tasks: list[str]) -> str:
             cover = f", coverage {s.extra['coverage']:.2f}" if "coverage" in s.extra else ""
             at = s.extra.get("at_source")
             cover += f", {at['successes']}/{at['trials']} from its first training demo's configuration" if at else ""
+            cover += grasp_line(s.outcomes, "held out") + (grasp_line(at["outcomes"], "from its own") if at else "")
             teach = s.extra.get("object_loss")
             cover += (f", object loss x{teach['weight']:g} (final {teach['final_object_loss']:.4f})"
                       if teach and teach.get("final_object_loss") is not None else "")
@@ -89,6 +92,19 @@ def details(cells: dict, tasks: list[str]) -> str:
                          f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
                          + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
     return "\n".join(lines)
+
+
+def grasp_line(outcomes, where: str) -> str:
+    """The trials' first closes against the expert's first grasp (``policy eval``'s
+    ``grasp_error_m``), as ", first close X cm from the expert's (n/N closed, WHERE)"; empty for
+    summaries written before eval recorded it."""
+    if not outcomes or all("grasp_error_m" not in t for t in outcomes):
+        return ""
+    errors = [t["grasp_error_m"] for t in outcomes if t.get("grasp_error_m") is not None]
+    if not errors:
+        return f", the gripper never closed (0/{len(outcomes)}, {where})"
+    return (f", first close a median {100 * statistics.median(errors):.1f} cm from the expert's first grasp "
+            f"({len(errors)}/{len(outcomes)} closed, {where})")
 
 
 def plot(cells: dict, task: str, path: Path) -> None:

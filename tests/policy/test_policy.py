@@ -38,6 +38,8 @@ def test_train_then_eval_in_the_simulator(dataset, tmp_path, capsys):
     assert report["sampler"] == {"type": "DDIM", "steps": 10}  # the cpu preset's own
     assert [t["index"] for t in report["per_trial"]] == [0, 1]
     assert all(t["steps"] <= 12 and isinstance(t["success"], bool) for t in report["per_trial"])
+    grasps = report["first_grasp"]  # where each trial first closed the gripper, against the expert's first grasp
+    assert grasps["trials"] == 2 and grasps["closed"] == sum(t["grasp_error_m"] is not None for t in report["per_trial"])
     objects = {"white_box_a", "white_box_b", "black_box"}
     for key in ("moved", "lifted"):  # per object: in how many trials it moved / was lifted
         assert set(report[key]) == objects

@@ -53,6 +53,40 @@ def test_playing_the_demo_back_through_the_rollout_loop_solves_it(dataset):
     for trial in trials:
         assert trial.success, trial.reason
         assert trial.steps <= ep.num_frames + 10  # solved when the demo is, not by luck later
+        # the demo is the expert's: its first close is where the expert grasps, within the controller's lag
+        assert trial.first_close and trial.grasp_error_m is not None and trial.grasp_error_m < 0.01
     same = {k: v for k, v in trials[0].to_dict().items() if k != "index"}
     assert same == {k: v for k, v in trials[1].to_dict().items() if k != "index"}  # two simulators, one outcome
     assert len(frames[1]) == trials[1].steps  # one frame per control step of the trial it belongs to
+
+
+def test_a_trial_that_never_closes_the_gripper_has_no_first_grasp_and_one_that_closes_early_is_far(dataset):
+    import r2rdreamer.sim  # noqa: F401
+    from r2rdreamer.policy.closed_loop import run_block
+    from r2rdreamer.policy.rollout import first_grasp_summary
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.provenance import start_state
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    ep = open_dataset(dataset).episode(0)
+    actions = PolicyActions.make(ep.action_spec, "rot6d")
+    start = start_state(ep)
+    meta = {"camera_key": "observation.images.front", "instruction": ep.task}
+    held = actions.to_policy(ep.actions[:1].repeat(20, axis=0))  # stay at the start pose
+    closing = held.copy()
+    closing[:, -1] = 1.0  # ... and close the gripper there, far above every object
+    env = TabletopEnv(make_task(start.task), DEFAULT_CAMERAS[:1], (64, 64))
+    try:
+        open_trial, = run_block([env], PlayBack(held), lambda o: o, lambda a: a, actions.policy, meta, "front",
+                                [(0, start.poses)], 20, 0)
+        closed_trial, = run_block([env], PlayBack(closing), lambda o: o, lambda a: a, actions.policy, meta, "front",
+                                  [(1, start.poses)], 20, 0)
+    finally:
+        env.close()
+    assert open_trial.first_close == () and open_trial.grasp_error_m is None
+    assert closed_trial.grasp_error_m > 0.1  # the start pose is well above the first grasp
+    T_start, _ = ep.action_spec.decode(ep.actions[:1])
+    assert np.allclose(closed_trial.first_close, T_start[0][:3, 3], atol=0.01)  # closed at once, where it held
+    assert first_grasp_summary([open_trial, closed_trial]) == {"closed": 1, "trials": 2,
+                                                                "error_m": [round(closed_trial.grasp_error_m, 4)] * 3}

@@ -76,5 +76,5 @@ def run_eval(args: argparse.Namespace) -> int:
     out = args.out or args.run / ("eval_source" if args.at_source else "eval")
     report = evaluate(args.run, args.task, args.trials, args.videos, out, args.max_steps, args.seed, args.at_source,
                       args.workers, sampler, args.batch)
-    print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate")}))
+    print(json.dumps({k: report[k] for k in ("task", "trials", "successes", "success_rate", "first_grasp")}))
     return 0

@@ -20,6 +20,7 @@ import torch
 from r2rdreamer.policy.sampler import per_trial_noise
 
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
+GRIP_CLOSED = 0.5  # a gripper command above this closes the fingers (commands are in [0, 1])
 STAGE_EVERY = 10  # control steps between checks of the success and the task's stages
 
 
@@ -29,7 +30,10 @@ class Trial:
     start; ``lifted``: objects that rose more than ``MOVED_M`` above their start at some step
     (a task-independent sign that the policy interacted with them); ``stages``: the task's
     sub-goals that held at some check (``Task.stages``, in the task's order); ``ee_end``: the end
-    effector's final position in the world frame (m)."""
+    effector's final position in the world frame (m); ``first_close``: its position when the
+    gripper was first commanded closed (empty when it never was), and ``grasp_error_m`` that
+    position's distance from the task's expert's first grasp in the same configuration (m; None
+    when it never closed): where the first pick of a task goes wrong, in every trial."""
 
     index: int
     success: bool
@@ -39,11 +43,23 @@ class Trial:
     lifted: tuple[str, ...] = ()
     stages: tuple[str, ...] = ()
     ee_end: tuple[float, ...] = ()
+    first_close: tuple[float, ...] = ()
+    grasp_error_m: float | None = None
 
     def to_dict(self) -> dict:
         return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
                 "moved": list(self.moved), "lifted": list(self.lifted), "stages": list(self.stages),
-                "ee_end": list(self.ee_end)}
+                "ee_end": list(self.ee_end), "first_close": list(self.first_close),
+                "grasp_error_m": self.grasp_error_m}
+
+
+def expert_first_grasp(task, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> np.ndarray:
+    """The world position ``(3,)`` (m) where ``task``'s scripted expert first closes the gripper
+    in the configuration ``poses`` (the first closing waypoint of ``Task.expert``)."""
+    for wp in task.expert(poses, T_world_ee_start):
+        if wp.gripper > GRIP_CLOSED:
+            return np.asarray(wp.T_world_ee, dtype=np.float64)[:3, 3].copy()
+    raise ValueError(f"task {task.name!r}'s expert never closes the gripper")
 
 
 class Episode:
@@ -58,6 +74,8 @@ class Episode:
         self.reached = dict.fromkeys(env.stages(), False)
         self.result: Trial | None = None
         self.last: tuple[np.ndarray, np.ndarray] | None = None  # (rgb, state) of the last observation
+        self.expert_grasp = expert_first_grasp(env.task, poses, env.T_world_ee())
+        self.first_close: np.ndarray | None = None
 
     def observe(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
         """The camera's RGB ``(H, W, 3) uint8`` and the state (joints + last gripper command,
@@ -74,11 +92,13 @@ class Episode:
         open), then check the stages and success every ``STAGE_EVERY`` steps."""
         self.gripper = float(np.clip(gripper, 0.0, 1.0)) if gripper is not None else 0.0
         self.env.step(T_world_ee, self.gripper)
+        if self.first_close is None and self.gripper > GRIP_CLOSED:
+            self.first_close = self.env.T_world_ee()[:3, 3].copy()
         for k, T_obj in self.env.object_poses().items():
             self.rise[k] = max(self.rise[k], float(T_obj[2, 3] - self.start[k][2]))
         if step % STAGE_EVERY == STAGE_EVERY - 1:
             self._check_stages()
-            if self.gripper < 0.5 and self.env.success()[0]:  # solved, and the object let go
+            if self.gripper < GRIP_CLOSED and self.env.success()[0]:  # solved, and the object let go
                 self._finish(True, "solved", step + 1)
 
     def end(self, limit: int) -> Trial:
@@ -96,9 +116,11 @@ class Episode:
         end = self.env.object_poses()
         moved = tuple(k for k in self.start if np.linalg.norm(end[k][:3, 3] - self.start[k]) > MOVED_M)
         lifted = tuple(k for k in self.start if self.rise[k] > MOVED_M)
+        closed = () if self.first_close is None else tuple(round(float(v), 5) for v in self.first_close)
+        error = None if self.first_close is None else round(float(np.linalg.norm(self.first_close - self.expert_grasp)), 5)
         self.result = Trial(self.index, bool(success), reason, steps, moved, lifted,
                             tuple(k for k, v in self.reached.items() if v),
-                            tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]))
+                            tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]), closed, error)
 
 
 def policy_actions(policy, pre, post, spec, meta, observations: list[tuple[np.ndarray, np.ndarray]]):

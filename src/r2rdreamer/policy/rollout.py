@@ -120,11 +120,20 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
               "moved": {o: sum(o in r.moved for r in results) for o in (ob.name for ob in task.objects)},
               "lifted": {o: sum(o in r.lifted for r in results) for o in (ob.name for ob in task.objects)},
               "stages": {s: sum(s in r.stages for r in results) for s in stage_names},
+              "first_grasp": first_grasp_summary(results),
               "per_trial": [r.to_dict() for r in results]}
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "eval.json").write_text(json.dumps(report, indent=1))
     return report
+
+
+def first_grasp_summary(results: list[Trial]) -> dict:
+    """How many trials closed the gripper, and their first closes' distances from the expert's
+    first grasp (m: min, median, max; None when none closed)."""
+    errors = [r.grasp_error_m for r in results if r.grasp_error_m is not None]
+    spread = [round(float(f(errors)), 4) for f in (np.min, np.median, np.max)] if errors else None
+    return {"closed": len(errors), "trials": len(results), "error_m": spread}
 
 
 def sim_camera(meta: dict, run: Path):
