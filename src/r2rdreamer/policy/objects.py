@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from r2rdreamer.core.actions import GRIPPER_CLOSED
 from r2rdreamer.core.errors import InputError
 
-GRIP_CLOSED = 0.5  # a gripper command above this closes the fingers (commands are in [0, 1])
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class ObjectTargets:
 
 def first_grasp(gripper: np.ndarray) -> int:
     """The first frame of an episode whose ``gripper`` command ``(T,)`` closes, or ``T``."""
-    closed = np.flatnonzero(np.asarray(gripper) > GRIP_CLOSED)
+    closed = np.flatnonzero(np.asarray(gripper) > GRIPPER_CLOSED)
     return int(closed[0]) if closed.size else int(np.asarray(gripper).size)
 
 
