@@ -28,7 +28,7 @@ _ROT_NAMES: dict[str, tuple[str, ...]] = {
     "quat_xyzw": ("qx", "qy", "qz", "qw"),
     "rot6d": ("r00", "r10", "r20", "r01", "r11", "r21"),
 }
-GRIPPER_CLOSED = 0.5  # a gripper command (0 open .. 1 closed) above this closes the fingers
+GRIPPER_CLOSED = 0.5  # open/closed threshold of a gripper command (0 open .. 1 closed)
 KINDS = ("ee_pose_absolute", "joint_position", "unspecified")
 
 

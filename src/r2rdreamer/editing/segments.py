@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from r2rdreamer.core.actions import GRIPPER_CLOSED
 from r2rdreamer.core.errors import InputError
 
 GRASP, PLACE, MOTION = "grasp", "place", "motion"
@@ -35,7 +36,7 @@ class ParseConfig:
         approach_radius: a skill lasts while the end-effector is this close to its event pose (m).
     """
 
-    closed_above: float = 0.5
+    closed_above: float = GRIPPER_CLOSED
     grasp_radius: float = 0.05
     place_radius: float = 0.04
     approach_radius: float = 0.08
@@ -69,7 +70,7 @@ class Segment:
         return self.kind != MOTION
 
 
-def gripper_events(gripper: np.ndarray, closed_above: float = 0.5) -> list[tuple[int, str]]:
+def gripper_events(gripper: np.ndarray, closed_above: float = GRIPPER_CLOSED) -> list[tuple[int, str]]:
     """``[(frame, "grasp" | "place")]``: frames where the command crosses ``closed_above``."""
     closed = np.asarray(gripper, dtype=np.float64) >= closed_above
     changes = np.flatnonzero(closed[1:] != closed[:-1]) + 1

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from r2rdreamer.core.actions import GRIPPER_CLOSED
 from r2rdreamer.geometry.camera import transform_points, unproject
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.perception.base import Segmenter, SegmentFrame, Session
@@ -39,7 +40,6 @@ STATIC_BONUS = 0.02  # ties go to "not moving"
 MOMENTUM_BONUS = 0.05  # and then to the motion chosen last frame
 ATTACH_BONUS = 0.1  # an object at the closed gripper moves with it unless the frame says otherwise
 ATTACH_M = 0.04  # "at the gripper": a template point this close to the end effector
-GRIPPER_CLOSED = 0.5  # gripper commands (0 open .. 1 closed) at or above this hold
 
 
 @dataclass

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from r2rdreamer.core.actions import GRIPPER_CLOSED
+
 PINCH_RADIUS = 0.045  # metres
-CLOSED = 0.5  # gripper commands at or above this pinch
 CLOTH_CONTACT_BIT = 2  # geoms whose conaffinity has this bit collide with cloth; the arm's do not
 
 
@@ -97,7 +98,7 @@ class ClothHandle:
 
     def update_pinch(self, data: mujoco.MjData, gripper: float) -> None:
         """On a closing command pinch the vertices near the tool centre point; on open, release."""
-        closing = gripper >= CLOSED
+        closing = gripper >= GRIPPER_CLOSED  # at or above: pinch
         if closing and not self.closed:
             tcp, R = data.xpos[self.hand], data.xmat[self.hand].reshape(3, 3)
             verts = self.vertices(data)
