@@ -26,7 +26,6 @@ from r2rdreamer.core.actions import GRIPPER_CLOSED
 from r2rdreamer.core.errors import InputError
 
 
-
 @dataclass(frozen=True)
 class ObjectTargets:
     """Attributes:
