@@ -39,3 +39,10 @@ def test_bad_specs_name_the_field():
         ActionSpec.from_dict({"rotaton": "axis_angle"})
     with pytest.raises(InputError, match="joint_names"):
         ActionSpec(kind="joint_position")
+
+
+def test_gripper_closed_is_one_rule_at_or_above_the_threshold():
+    from r2rdreamer.core.actions import GRIPPER_CLOSED, gripper_closed
+
+    assert bool(gripper_closed(GRIPPER_CLOSED)) and not bool(gripper_closed(np.nextafter(GRIPPER_CLOSED, 0.0)))
+    assert gripper_closed(np.array([0.0, 0.49, 0.5, 1.0])).tolist() == [False, False, True, True]

@@ -32,6 +32,12 @@ GRIPPER_CLOSED = 0.5  # open/closed threshold of a gripper command (0 open .. 1 
 KINDS = ("ee_pose_absolute", "joint_position", "unspecified")
 
 
+
+def gripper_closed(command):
+    """Whether gripper commands (scalar or ``(*,)``, 0 open .. 1 closed) close the fingers:
+    at or above ``GRIPPER_CLOSED``. The one rule every reader of a gripper command uses."""
+    return np.asarray(command) >= GRIPPER_CLOSED
+
 @dataclass(frozen=True)
 class ActionSpec:
     """Layout of one action vector.

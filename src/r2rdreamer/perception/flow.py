@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from r2rdreamer.core.actions import GRIPPER_CLOSED
+from r2rdreamer.core.actions import gripper_closed
 from r2rdreamer.geometry.camera import transform_points, unproject
 from r2rdreamer.geometry.se3 import invert
 from r2rdreamer.perception.base import Segmenter, SegmentFrame, Session
@@ -213,8 +213,8 @@ class FlowSegmenter(Segmenter):
 
 
 def _closed(video: VideoInput, t: int) -> bool:
-    """The gripper command at frame ``t`` holds (see ``GRIPPER_CLOSED``)."""
-    return video.gripper is not None and float(video.gripper[t]) >= GRIPPER_CLOSED
+    """The gripper command at frame ``t`` holds (``core.actions.gripper_closed``)."""
+    return video.gripper is not None and bool(gripper_closed(video.gripper[t]))
 
 
 def _choose(tr: _Track, options: dict[str, np.ndarray], K, T_world_cam, frame) -> tuple[str, Visibility]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from r2rdreamer.core.actions import GRIPPER_CLOSED
+from r2rdreamer.core.actions import gripper_closed
 from r2rdreamer.policy.sampler import per_trial_noise
 
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
@@ -57,7 +57,7 @@ def expert_first_grasp(task, poses: dict[str, np.ndarray], T_world_ee_start: np.
     """The world position ``(3,)`` (m) where ``task``'s scripted expert first closes the gripper
     in the configuration ``poses`` (the first closing waypoint of ``Task.expert``)."""
     for wp in task.expert(poses, T_world_ee_start):
-        if wp.gripper > GRIPPER_CLOSED:
+        if gripper_closed(wp.gripper):
             return np.asarray(wp.T_world_ee, dtype=np.float64)[:3, 3].copy()
     raise ValueError(f"task {task.name!r}'s expert never closes the gripper")
 
@@ -92,13 +92,13 @@ class Episode:
         open), then check the stages and success every ``STAGE_EVERY`` steps."""
         self.gripper = float(np.clip(gripper, 0.0, 1.0)) if gripper is not None else 0.0
         self.env.step(T_world_ee, self.gripper)
-        if self.first_close is None and self.gripper > GRIPPER_CLOSED:
+        if self.first_close is None and gripper_closed(self.gripper):
             self.first_close = self.env.T_world_ee()[:3, 3].copy()
         for k, T_obj in self.env.object_poses().items():
             self.rise[k] = max(self.rise[k], float(T_obj[2, 3] - self.start[k][2]))
         if step % STAGE_EVERY == STAGE_EVERY - 1:
             self._check_stages()
-            if self.gripper < GRIPPER_CLOSED and self.env.success()[0]:  # solved, and the object let go
+            if not gripper_closed(self.gripper) and self.env.success()[0]:  # solved, and the object let go
                 self._finish(True, "solved", step + 1)
 
     def end(self, limit: int) -> Trial:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from r2rdreamer.core.actions import GRIPPER_CLOSED
+from r2rdreamer.core.actions import gripper_closed
 from r2rdreamer.core.errors import InputError
 
 
@@ -50,7 +50,7 @@ class ObjectTargets:
 
 def first_grasp(gripper: np.ndarray) -> int:
     """The first frame of an episode whose ``gripper`` command ``(T,)`` closes, or ``T``."""
-    closed = np.flatnonzero(np.asarray(gripper) > GRIPPER_CLOSED)
+    closed = np.flatnonzero(gripper_closed(gripper))
     return int(closed[0]) if closed.size else int(np.asarray(gripper).size)
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from r2rdreamer.core.actions import GRIPPER_CLOSED
+from r2rdreamer.core.actions import gripper_closed
 
 PINCH_RADIUS = 0.045  # metres
 CLOTH_CONTACT_BIT = 2  # geoms whose conaffinity has this bit collide with cloth; the arm's do not
@@ -98,7 +98,7 @@ class ClothHandle:
 
     def update_pinch(self, data: mujoco.MjData, gripper: float) -> None:
         """On a closing command pinch the vertices near the tool centre point; on open, release."""
-        closing = gripper >= GRIPPER_CLOSED  # at or above: pinch
+        closing = bool(gripper_closed(gripper))
         if closing and not self.closed:
             tcp, R = data.xpos[self.hand], data.xmat[self.hand].reshape(3, 3)
             verts = self.vertices(data)

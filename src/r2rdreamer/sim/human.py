@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from r2rdreamer.core.actions import GRIPPER_CLOSED
+from r2rdreamer.core.actions import gripper_closed
 from r2rdreamer.sim.expert import Waypoint, above
 
 
@@ -54,7 +54,7 @@ class HumanLike:
         gripper = 0.0
         for wp in waypoints:
             pace = float(np.exp(rng.uniform(-1, 1) * s * np.log(self.speed)))
-            closes = wp.gripper > GRIPPER_CLOSED >= gripper
+            closes = bool(gripper_closed(wp.gripper)) and not gripper_closed(gripper)
             if closes and rng.random() < s * self.regrasp_prob and out:
                 T = out[-1].T_world_ee
                 out += [Waypoint(T, 1.0, wp.duration * pace), Waypoint(T, 0.0, 0.4),
