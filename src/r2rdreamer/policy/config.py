@@ -74,6 +74,11 @@ class PolicyTrainConfig:
             its features regresses every object's initial world (x, y), standardised, on the frames
             before the first grasp), added to the denoising loss; the head is not part of the saved
             policy. Needs datasets with simulator provenance. 0: off.
+        encoder_weights: Diffusion Policy only: where the image encoder starts instead of from
+            random weights (``r2rdreamer.policy.encoder_weights``): an encoder weights file
+            (safetensors, as ``benchmarks/localisation_probe.py --save-encoder`` writes), or a
+            trained ``policy train`` run whose encoder to take. Its stage count must be the
+            policy's ``encoder_stages``. ``None``: random weights.
     """
 
     preset: str = "cpu"
@@ -98,6 +103,7 @@ class PolicyTrainConfig:
     image_crop: tuple[int, int, int, int] | None = None
     image_resize: tuple[int, int] | None = None
     object_loss: float = 0.0
+    encoder_weights: str | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -115,6 +121,11 @@ class PolicyTrainConfig:
             raise ValueError(f"object_loss must be >= 0, got {self.object_loss}")
         if self.object_loss and POLICY_TYPES[self.preset] != "diffusion":
             raise ValueError(f"object_loss is a Diffusion Policy setting; preset {self.preset!r} has none")
+        if self.encoder_weights is not None:
+            if not isinstance(self.encoder_weights, str) or not self.encoder_weights:
+                raise ValueError(f"encoder_weights must be a path or null, got {self.encoder_weights!r}")
+            if POLICY_TYPES[self.preset] != "diffusion":
+                raise ValueError(f"encoder_weights is a Diffusion Policy setting; preset {self.preset!r} has none")
         if self.encoder_stages is not None:
             if POLICY_TYPES[self.preset] != "diffusion":
                 raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")

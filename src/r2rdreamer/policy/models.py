@@ -19,6 +19,7 @@ from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.mapping import typed_settings
 from r2rdreamer.policy.config import CROP, POLICY_TYPES, PRESETS, PolicyTrainConfig
 from r2rdreamer.policy.encoder import cut_policy, load_diffusion
+from r2rdreamer.policy.encoder_weights import load_encoder_weights
 
 
 @dataclass
@@ -49,7 +50,8 @@ def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyT
 
 def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int, int], stats: dict,
                  device: str) -> BuiltPolicy:
-    """A fresh (or ``config.pretrained``) policy in training mode on ``device``; the seed is set first."""
+    """A fresh (or ``config.pretrained``) policy in training mode on ``device``, its image encoder
+    from ``config.encoder_weights`` when given; the seed is set first."""
     torch.manual_seed(config.seed)
     if POLICY_TYPES[config.preset] == "pi0":
         return _build_pi0(config, inputs, outputs, stats, device)
@@ -62,6 +64,11 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
         cut_policy(policy, config.encoder_stages)
     except ValueError as err:  # a pretrained encoder already cut shorter
         raise InputError(str(err), "encoder_stages") from None
+    if config.encoder_weights is not None:
+        try:
+            load_encoder_weights(policy, config.encoder_weights)
+        except ValueError as err:
+            raise InputError(str(err), "encoder_weights") from None
     policy = policy.to(device).train()
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     with_crop(pre, inputs, config.image_crop)
