@@ -31,7 +31,12 @@ the policy's training, not the pixels.
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
         [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random]
-        [--train-dataset PATH] [--resize WxH] [--out FILE.json]
+        [--train-dataset PATH] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
+
+``--save-encoder`` keeps the trained encoder (without its head) as a file ``policy train``'s
+``encoder_weights`` starts a policy from: an encoder taught where the objects are on many
+workspace scenes, rendered apart from any demo and from the evaluation set, that every cell of a
+task can share, as Diffusion Policy's pretrained backbones are shared.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ import torch
 import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.encoder import cut_encoder
+from r2rdreamer.policy.encoder_weights import save_encoder
 from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
@@ -121,9 +127,11 @@ class Probe(torch.nn.Module):
 
 
 def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int, batch: int,
-          seed: int, stages: int | None = None, crop: str = "random") -> tuple[np.ndarray, np.ndarray, float]:
+          seed: int, stages: int | None = None, crop: str = "random",
+          save: Path | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """Train on ``images`` -> ``y`` (metres); the predictions (metres) on ``test_images`` and on
-    ``images`` themselves (how well it fits its training set), and the seconds."""
+    ``images`` themselves (how well it fits its training set), and the seconds. ``save``: also
+    write the trained encoder there (``r2rdreamer.policy.encoder_weights``; the head is dropped)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
@@ -146,6 +154,8 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     with torch.no_grad():
         pred = model((xt - mean) / std).numpy()
         fit = model((x - mean) / std).numpy()
+    if save is not None:
+        save_encoder(model.encoder, save)
     return pred * y_std + y_mean, fit * y_std + y_mean, seconds
 
 
@@ -190,7 +200,11 @@ def main() -> None:
                          "(an augmented one: its edited scenes), the first --train of them")
     ap.add_argument("--resize", metavar="WxH", help="resize every image to this size (policy train's image_resize)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
+    ap.add_argument("--save-encoder", type=Path, metavar="FILE.safetensors",
+                    help="write the trained encoder (one --sizes entry only) for policy train's encoder_weights")
     args = ap.parse_args()
+    if args.save_encoder is not None and "," in args.sizes:
+        raise SystemExit("--save-encoder keeps one encoder: give one --sizes entry")
     torch.set_num_threads(args.threads)
     task = make_task(args.task)
     if args.train_dataset is not None:
@@ -243,7 +257,7 @@ def main() -> None:
             images, test_images = (encoder_resize(a, to).round().astype(np.uint8) for a in (images, test_images))
             text = f"{text} resized to {args.resize}"
         pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
-                             args.crop)
+                                   args.crop, args.save_encoder)
         err = errors_cm(pred, y_test)
         per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
         axes = axis_errors_cm(pred, y_test)

@@ -64,6 +64,13 @@ VARIANTS: dict[str, dict] = {
     "obj64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
                   "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "object_loss": 1.0,
                   "overrides": DDPM},
+    # obj64_128 with its image encoder pretrained per task (table1.py only, benchmarks/_pretrain.py): the
+    # localisation probe's encoder, taught every object's (x, y) on 2000 workspace scenes, which every cell
+    # of the task starts from (a from-scratch encoder on 30 scenes misses held-out objects by 6-8 cm)
+    "pre64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
+                  "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "object_loss": 1.0,
+                  "overrides": DDPM,
+                  "encoder_pretrain": {"train": 2000, "steps": 4000, "batch": 32, "seed": 0, "threads": 2}},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
@@ -89,6 +96,8 @@ def main() -> None:
             if (task, name) in done:
                 continue
             settings = dict(VARIANTS[name])
+            if "encoder_pretrain" in settings:
+                raise SystemExit(f"variant {name!r} pretrains its encoder per task: run it with table1.py")
             size = settings.pop("size", args.size)
             settings = with_window(settings, task, size)  # a window: the task's image_crop at this size
             source = args.out / "data" / f"{task}_source_{size}"

@@ -31,6 +31,9 @@ table, said so, and run again. A summary also records its policy setting (the `-
 `--policy-config` file's stem, with any other `--size` or `--steps`): only the `long64` cells
 make the committed table in `docs/results/cells/`; another setting's go to a sub-folder named
 after it, and a summary of another setting is never overwritten or mixed into a table.
+A setting with an `encoder_pretrain` block (`pre64_128`) starts every cell of a task from one
+image encoder pretrained for that task (`_pretrain.py`: the localisation probe's, saved to
+`OUT/encoders/`; its command is in each cell's commands and its figures in the summary).
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
 under `--out`, so settings can share one `--out`.
 
@@ -54,6 +57,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from _pretrain import pretrain_figures
 from _table1_report import CELLS, L1_TRIALS, details, ladder, plot, preset_rows, table
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
@@ -214,18 +218,25 @@ def apply_variant(args) -> None:
         args.batch = int(used.get("batch", 8))
 
 
-def task_config(task: str, args) -> Path | None:
-    """The policy config a cell of ``task`` trains with: ``--policy-config``, or for a variant
-    with a ``window`` (the z top in metres) a copy of it whose ``image_crop`` is the window that
-    holds the task's workspace in the front camera at ``--size`` (``benchmarks/_window.py``)."""
-    if args.window is None or args.policy_config is None:
-        return args.policy_config
+def task_config(task: str, args, log: list[str]) -> Path | None:
+    """The policy config a cell of ``task`` trains with: ``--policy-config``, or a per-task copy
+    of it for a variant with a ``window`` (the z top in metres: ``image_crop`` is the window that
+    holds the task's workspace in the front camera at ``--size``, ``benchmarks/_window.py``) or an
+    ``encoder_pretrain`` block (``encoder_weights`` is the task's pretrained encoder, made here
+    unless it exists: ``benchmarks/_pretrain.py``)."""
+    if args.policy_config is None:
+        return None
     import yaml
 
+    from _pretrain import with_pretrained_encoder
     from _window import with_window
 
     settings = yaml.safe_load(args.policy_config.read_text()) or {}
-    settings = with_window({**settings, "window": args.window}, task, args.size)
+    if args.window is None and "encoder_pretrain" not in settings:
+        return args.policy_config
+    if args.window is not None:
+        settings = with_window({**settings, "window": args.window}, task, args.size)
+    settings = with_pretrained_encoder(settings, task, args.size, args.out, log)
     path = args.policy_config.with_name(f"{args.policy_config.stem}_{task}.yaml")
     path.write_text(yaml.safe_dump(settings))
     return path
@@ -253,7 +264,7 @@ def run_cell(task: str, cell: str, root: Path, args):
     print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
     run = root / "runs" / args.setting / f"{task}_{cell}"
     if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
-        config = task_config(task, args)
+        config = task_config(task, args, log)
         settings = ["--config", str(config)] if config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []), echo=True)
@@ -276,6 +287,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                         "preset": meta["config"]["preset"], "size": args.size, "frames": frames,
                                         "image_encoder": meta.get("image_encoder"),
                                         "object_loss": meta.get("object_loss"),  # policy train's report, if on
+                                        "encoder_pretrain": pretrain_figures(meta["config"].get("encoder_weights")),
                                         "training_process_seconds": meta["seconds"],  # every process's, if resumed
                                         "resumed_at_step": meta.get("resumed_at_step"),
                                         "policy_config": {k: v for k, v in meta["config"].items()
