@@ -57,7 +57,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _pretrain import pretrain_figures
+from _pretrain import pretrain_figures, with_pretrained_encoder
 from _table1_report import CELLS, L1_TRIALS, details, ladder, plot, preset_rows, table
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
@@ -228,7 +228,6 @@ def task_config(task: str, args, log: list[str]) -> Path | None:
         return None
     import yaml
 
-    from _pretrain import with_pretrained_encoder
     from _window import with_window
 
     settings = yaml.safe_load(args.policy_config.read_text()) or {}

@@ -36,7 +36,8 @@ def test_a_saved_encoder_loads_back_exactly_and_keeps_the_policys_grid(tmp_path)
     assert torch.equal(image_encoder(dst).pool.pos_grid, grid)
     assert _same(dst.diffusion.unet.state_dict(), unet_before)  # only the encoder changes
     images = torch.rand(2, 3, 56, 56)
-    image_encoder(src).eval(), image_encoder(dst).eval()
+    image_encoder(src).eval()
+    image_encoder(dst).eval()
     with torch.no_grad():  # the same crop through both: the same features
         assert torch.allclose(image_encoder(src).backbone(images), image_encoder(dst).backbone(images))
 

@@ -91,7 +91,8 @@ def load_encoder_weights(policy, path: str | Path) -> None:
         for k, v in own.items():
             if v.shape != state[k].shape:
                 raise ValueError(f"{path}: {k} is {tuple(state[k].shape)}, this policy's is {tuple(v.shape)}")
-        grid = {GRID: enc.pool.pos_grid} if GRID in enc.state_dict() else {}
+        current = enc.state_dict()
+        grid = {GRID: current[GRID]} if GRID in current else {}
         enc.load_state_dict({**state, **grid}, strict=True)
 
 
