@@ -32,6 +32,14 @@ the policy's training, not the pixels.
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
         [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random]
         [--train-dataset PATH] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
+        [--frozen-encoder FILE_OR_RUN]
+
+``--frozen-encoder PATH`` asks whether an encoder already trained (an encoder file, or a ``policy
+train`` run's first image encoder, as ``encoder_weights`` reads them) still carries where the
+objects are: the encoder is loaded and kept fixed (inference mode, its centre crop), and only the
+linear head is fitted to its features on the training scenes, by least squares; ``--steps`` and
+``--batch`` are not used. A policy's encoder sees images standardised by its dataset's statistics,
+the probe by its own training images' (per channel): a small shift, not the same input.
 
 ``--save-encoder`` keeps the trained encoder (without its head) as a file ``policy train``'s
 ``encoder_weights`` starts a policy from: an encoder taught where the objects are on many
@@ -52,7 +60,7 @@ import torch
 import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
 from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.encoder import cut_encoder
-from r2rdreamer.policy.encoder_weights import save_encoder
+from r2rdreamer.policy.encoder_weights import GRID, read_encoder, save_encoder
 from r2rdreamer.policy.models import diffusion_config
 from r2rdreamer.sim.env import TabletopEnv
 from r2rdreamer.sim.tasks import make_task
@@ -159,6 +167,27 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     return pred * y_std + y_mean, fit * y_std + y_mean, seconds
 
 
+def readout(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, weights: Path,
+            crop: str = "random") -> tuple[np.ndarray, np.ndarray, float]:
+    """A fixed encoder's linear readout: the encoder of ``weights`` (a file or a run) maps
+    ``images`` to features, a least-squares head maps them to ``y`` (metres); its predictions
+    (metres) on ``test_images`` and on ``images``, and the seconds the fit took."""
+    state, stages = read_encoder(weights)
+    x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
+    xt = torch.from_numpy(test_images).permute(0, 3, 1, 2).float() / 255.0
+    mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
+    model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages, crop)
+    model.encoder.load_state_dict({**state, GRID: model.encoder.state_dict()[GRID]}, strict=True)
+    model.eval()
+    t0 = time.perf_counter()
+    with torch.no_grad():
+        f, ft = (torch.cat([model.encoder((a[i:i + 256] - mean) / std) for i in range(0, len(a), 256)]).double().numpy()
+                 for a in (x, xt))
+    design = lambda a: np.hstack([a, np.ones((len(a), 1))])  # noqa: E731
+    w = np.linalg.lstsq(design(f), y, rcond=None)[0]
+    return design(ft) @ w, design(f) @ w, time.perf_counter() - t0
+
+
 def errors_cm(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Per configuration and object, the (x, y) distance in cm, ``(N, objects)``."""
     d = (pred - truth).reshape(len(truth), -1, 2)
@@ -200,11 +229,15 @@ def main() -> None:
                          "(an augmented one: its edited scenes), the first --train of them")
     ap.add_argument("--resize", metavar="WxH", help="resize every image to this size (policy train's image_resize)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
+    ap.add_argument("--frozen-encoder", type=Path, metavar="PATH",
+                    help="keep this encoder (a file or a policy train run) fixed and fit only a linear head to it")
     ap.add_argument("--save-encoder", type=Path, metavar="FILE.safetensors",
                     help="write the trained encoder (one --sizes entry only) for policy train's encoder_weights")
     args = ap.parse_args()
     if args.save_encoder is not None and "," in args.sizes:
         raise SystemExit("--save-encoder keeps one encoder: give one --sizes entry")
+    if args.frozen_encoder is not None and (args.save_encoder is not None or args.encoder_stages is not None):
+        raise SystemExit("--frozen-encoder brings its own stages and is not trained: drop --encoder-stages and --save-encoder")
     torch.set_num_threads(args.threads)
     task = make_task(args.task)
     if args.train_dataset is not None:
@@ -221,7 +254,7 @@ def main() -> None:
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
             "encoder_stages": args.encoder_stages, "window_z_top": args.window, "camera": args.camera,
             "crop": args.crop, "train_dataset": str(args.train_dataset) if args.train_dataset else None,
-            "resize": args.resize,
+            "resize": args.resize, "frozen_encoder": str(args.frozen_encoder) if args.frozen_encoder else None,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}, {args.camera} camera: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
@@ -256,8 +289,14 @@ def main() -> None:
             to = tuple(int(v) for v in args.resize.lower().split("x"))
             images, test_images = (encoder_resize(a, to).round().astype(np.uint8) for a in (images, test_images))
             text = f"{text} resized to {args.resize}"
-        pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
-                                   args.crop, args.save_encoder)
+        if args.frozen_encoder is not None:
+            try:
+                pred, fit, seconds = readout(images, y, test_images, args.frozen_encoder, args.crop)
+            except (ValueError, RuntimeError) as err:
+                raise SystemExit(f"--frozen-encoder: {str(err).splitlines()[0]}") from None
+        else:
+            pred, fit, seconds = probe(images, y, test_images, args.steps, args.batch, args.seed, args.encoder_stages,
+                                       args.crop, args.save_encoder)
         err = errors_cm(pred, y_test)
         per = {n: float(np.median(err[:, i])) for i, n in enumerate(names)}
         axes = axis_errors_cm(pred, y_test)
