@@ -71,6 +71,13 @@ VARIANTS: dict[str, dict] = {
                   "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "object_loss": 1.0,
                   "overrides": DDPM,
                   "encoder_pretrain": {"train": 2000, "steps": 4000, "batch": 32, "seed": 0, "threads": 2}},
+    # pre64_128 with the pretrained encoder kept fixed (policy train's encoder_frozen): trained on 30 demos,
+    # pre64_128's encoder lost most of what it was taught (a fixed readout 0.6 cm before, 4.0 cm after);
+    # no object loss, which with a fixed encoder would train only its own head, dropped after training
+    "frz64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
+                  "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "encoder_frozen": True,
+                  "overrides": DDPM,
+                  "encoder_pretrain": {"train": 2000, "steps": 4000, "batch": 32, "seed": 0, "threads": 2}},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},

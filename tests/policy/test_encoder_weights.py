@@ -1,6 +1,7 @@
 """Encoder weights on their own: a saved encoder loads back exactly (the coordinate grid stays the
 policy's, so another crop fits), ``policy train``'s ``encoder_weights`` starts the policy's encoder
-from a file or from another run, and every bad file or setting exits 2 naming ``encoder_weights``."""
+from a file or from another run, ``encoder_frozen`` keeps it as it started while the rest trains, and
+every bad file or setting exits 2 naming its field."""
 
 import json
 
@@ -91,7 +92,29 @@ def test_policy_train_starts_from_a_file_or_another_run(two_demos, tmp_path):
     assert not all(torch.allclose(fresh_state[k].float(), v.float(), atol=1e-6) for k, v in donor_state.items())
 
 
+def test_a_frozen_encoder_stays_as_it_started_while_the_rest_trains(two_demos, tmp_path):
+    from r2rdreamer.policy.rollout import load_run
+    from r2rdreamer.policy.train import train_policy
+
+    start = _policy(64)
+    cut_encoder(image_encoder(start), 2, start.config)
+    save_encoder(image_encoder(start), tmp_path / "enc.safetensors")
+    state = learned_state(image_encoder(start))
+    trained = {}
+    for frozen in (True, False):
+        config = PolicyTrainConfig(steps=3, encoder_stages=2, overrides=TINY, lr=1e-3, seed=3, object_loss=1.0,
+                                   encoder_weights=str(tmp_path / "enc.safetensors"), encoder_frozen=frozen)
+        run = train_policy(two_demos, tmp_path / f"frozen_{frozen}", config, log=lambda line: None)
+        trained[frozen] = load_run(run)[0]
+    assert _same(learned_state(image_encoder(trained[True])), state)  # bit for bit the file's
+    assert not _same(learned_state(image_encoder(trained[False])), state)  # the same steps unfrozen move it
+    unet = {k: v for k, v in trained[True].diffusion.unet.state_dict().items()}
+    assert not _same(unet, start.diffusion.unet.state_dict())  # and the rest trained
+
+
 @pytest.mark.parametrize("text, message", [
+    ("encoder_frozen: true", "encoder_frozen needs encoder_weights or pretrained"),
+    ("encoder_frozen: yes please", "encoder_frozen: must be true or false"),
     ("encoder_weights: {missing}", "no such file"),
     ("encoder_weights: {junk}", "not a safetensors file"),
     ("encoder_weights: {full}\nencoder_stages: 2", "of 4 residual stages"),
@@ -106,4 +129,5 @@ def test_bad_encoder_weights_exit_2_naming_the_field(dataset, tmp_path, capsys, 
                                full=tmp_path / "full.safetensors") + "\noverrides: {down_dims: [16, 32, 64]}\n")
     assert main(["policy", "train", str(dataset), "--out", str(tmp_path / "r"), "--config", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert "encoder_weights" in err and message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()
+    field = "encoder_frozen" if text.startswith("encoder_frozen") else "encoder_weights"
+    assert field in err and message in err and err.count("\n") == 1 and not (tmp_path / "r").exists()

@@ -79,6 +79,9 @@ class PolicyTrainConfig:
             (safetensors, as ``benchmarks/localisation_probe.py --save-encoder`` writes), or a
             trained ``policy train`` run whose encoder to take. Its stage count must be the
             policy's ``encoder_stages``. ``None``: random weights.
+        encoder_frozen: Diffusion Policy only: keep the image encoder as it starts
+            (``encoder_weights`` or ``pretrained``, one of which it needs) and train the rest, so
+            what a pretraining taught the encoder is not traded for fitting the demos.
     """
 
     preset: str = "cpu"
@@ -104,6 +107,7 @@ class PolicyTrainConfig:
     image_resize: tuple[int, int] | None = None
     object_loss: float = 0.0
     encoder_weights: str | None = None
+    encoder_frozen: bool = False
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -126,6 +130,14 @@ class PolicyTrainConfig:
                 raise ValueError(f"encoder_weights must be a path or null, got {self.encoder_weights!r}")
             if POLICY_TYPES[self.preset] != "diffusion":
                 raise ValueError(f"encoder_weights is a Diffusion Policy setting; preset {self.preset!r} has none")
+        if not isinstance(self.encoder_frozen, bool):
+            raise ValueError(f"encoder_frozen must be true or false, got {self.encoder_frozen!r}")
+        if self.encoder_frozen:
+            if POLICY_TYPES[self.preset] != "diffusion":
+                raise ValueError(f"encoder_frozen is a Diffusion Policy setting; preset {self.preset!r} has none")
+            if self.encoder_weights is None and self.pretrained is None:
+                raise ValueError("encoder_frozen needs encoder_weights or pretrained: a random encoder kept fixed "
+                                 "would never learn")
         if self.encoder_stages is not None:
             if POLICY_TYPES[self.preset] != "diffusion":
                 raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")

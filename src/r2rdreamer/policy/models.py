@@ -18,7 +18,7 @@ import torch
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.mapping import typed_settings
 from r2rdreamer.policy.config import CROP, POLICY_TYPES, PRESETS, PolicyTrainConfig
-from r2rdreamer.policy.encoder import cut_policy, load_diffusion
+from r2rdreamer.policy.encoder import cut_policy, encoders, load_diffusion
 from r2rdreamer.policy.encoder_weights import load_encoder_weights
 
 
@@ -51,7 +51,8 @@ def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyT
 def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int, int], stats: dict,
                  device: str) -> BuiltPolicy:
     """A fresh (or ``config.pretrained``) policy in training mode on ``device``, its image encoder
-    from ``config.encoder_weights`` when given; the seed is set first."""
+    from ``config.encoder_weights`` when given (and kept fixed with ``config.encoder_frozen``); the
+    seed is set first."""
     torch.manual_seed(config.seed)
     if POLICY_TYPES[config.preset] == "pi0":
         return _build_pi0(config, inputs, outputs, stats, device)
@@ -69,10 +70,14 @@ def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int
             load_encoder_weights(policy, config.encoder_weights)
         except ValueError as err:
             raise InputError(str(err), "encoder_weights") from None
+    if config.encoder_frozen:
+        for encoder in encoders(policy):
+            encoder.requires_grad_(False)
     policy = policy.to(device).train()
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     with_crop(pre, inputs, config.image_crop)
-    opt = adamw(policy.parameters(), lr=config.lr or 1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
+    opt = adamw([p for p in policy.parameters() if p.requires_grad], lr=config.lr or 1e-4, betas=(0.95, 0.999),
+                weight_decay=1e-6)
     return BuiltPolicy(policy, pre, post, opt, 10.0)
 
 
