@@ -82,7 +82,8 @@ def load_encoder_weights(policy, path: str | Path) -> None:
         if stages != have:
             raise ValueError(f"{path}: the weights are of an encoder of {stages} residual stages, this policy's "
                              f"keeps {have} (encoder_stages: {stages if stages < 4 else 'null'})")
-        own = learned_state(enc)
+        current = enc.state_dict()
+        own = {k: v for k, v in current.items() if k != GRID}
         missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
         if missing or extra:
             first = f"missing {missing[0]}" if missing else f"unexpected {extra[0]}"
@@ -91,7 +92,6 @@ def load_encoder_weights(policy, path: str | Path) -> None:
         for k, v in own.items():
             if v.shape != state[k].shape:
                 raise ValueError(f"{path}: {k} is {tuple(state[k].shape)}, this policy's is {tuple(v.shape)}")
-        current = enc.state_dict()
         grid = {GRID: current[GRID]} if GRID in current else {}
         enc.load_state_dict({**state, **grid}, strict=True)
 
