@@ -101,15 +101,16 @@ def test_a_frozen_encoder_stays_as_it_started_while_the_rest_trains(two_demos, t
     save_encoder(image_encoder(start), tmp_path / "enc.safetensors")
     state = learned_state(image_encoder(start))
     trained = {}
-    for frozen in (True, False):
-        config = PolicyTrainConfig(steps=3, encoder_stages=2, overrides=TINY, lr=1e-3, seed=3, object_loss=1.0,
+    for frozen, steps in ((True, 1), (True, 3), (False, 3)):
+        config = PolicyTrainConfig(steps=steps, encoder_stages=2, overrides=TINY, lr=1e-3, seed=3, object_loss=1.0,
                                    encoder_weights=str(tmp_path / "enc.safetensors"), encoder_frozen=frozen)
-        run = train_policy(two_demos, tmp_path / f"frozen_{frozen}", config, log=lambda line: None)
-        trained[frozen] = load_run(run)[0]
-    assert _same(learned_state(image_encoder(trained[True])), state)  # bit for bit the file's
-    assert not _same(learned_state(image_encoder(trained[False])), state)  # the same steps unfrozen move it
-    unet = {k: v for k, v in trained[True].diffusion.unet.state_dict().items()}
-    assert not _same(unet, start.diffusion.unet.state_dict())  # and the rest trained
+        run = train_policy(two_demos, tmp_path / f"frozen_{frozen}_{steps}", config, log=lambda line: None)
+        trained[frozen, steps] = load_run(run)[0]
+    for steps in (1, 3):
+        assert _same(learned_state(image_encoder(trained[True, steps])), state)  # bit for bit the file's
+    assert not _same(learned_state(image_encoder(trained[False, 3])), state)  # the same steps unfrozen move it
+    # and the rest trains: two more steps of the same run move the U-Net
+    assert not _same(trained[True, 1].diffusion.unet.state_dict(), trained[True, 3].diffusion.unet.state_dict())
 
 
 @pytest.mark.parametrize("text, message", [
