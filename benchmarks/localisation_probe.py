@@ -134,6 +134,14 @@ class Probe(torch.nn.Module):
         return self.head(self.encoder(images))
 
 
+def as_tensors(images: np.ndarray, test_images: np.ndarray) -> tuple[torch.Tensor, ...]:
+    """``uint8 (N, H, W, 3)`` training and test images as ``float (N, 3, H, W)`` in [0, 1], and the
+    training images' per-channel mean and std ``(1, 3, 1, 1)`` both are standardised by."""
+    x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
+    xt = torch.from_numpy(test_images).permute(0, 3, 1, 2).float() / 255.0
+    return x, xt, x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
+
+
 def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int, batch: int,
           seed: int, stages: int | None = None, crop: str = "random",
           save: Path | None = None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -142,9 +150,7 @@ def probe(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, steps: int
     write the trained encoder there (``r2rdreamer.policy.encoder_weights``; the head is dropped)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
-    xt = torch.from_numpy(test_images).permute(0, 3, 1, 2).float() / 255.0
-    mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
+    x, xt, mean, std = as_tensors(images, test_images)
     y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     yn = torch.from_numpy((y - y_mean) / y_std).float()
     model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages, crop)
@@ -173,9 +179,7 @@ def readout(images: np.ndarray, y: np.ndarray, test_images: np.ndarray, weights:
     ``images`` to features, a least-squares head maps them to ``y`` (metres); its predictions
     (metres) on ``test_images`` and on ``images``, and the seconds the fit took."""
     state, stages = read_encoder(weights)
-    x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
-    xt = torch.from_numpy(test_images).permute(0, 3, 1, 2).float() / 255.0
-    mean, std = x.mean((0, 2, 3), keepdim=True), x.std((0, 2, 3), keepdim=True)
+    x, xt, mean, std = as_tensors(images, test_images)
     model = Probe((images.shape[2], images.shape[1]), y.shape[1], stages, crop)
     model.encoder.load_state_dict({**state, GRID: model.encoder.state_dict()[GRID]}, strict=True)
     model.eval()
