@@ -22,6 +22,9 @@ what ``policy train``'s ``image_crop`` would be given). ``--crop`` sets the enco
 ``--train-dataset PATH`` trains on a dataset's scenes instead (each episode's first frame and
 initial object poses; an augmented dataset's edited scenes), tested on the same simulator
 renders; ``--resize WxH`` resizes every image as ``policy train``'s ``image_resize`` does.
+``--test-dataset PATH`` tests on a dataset's episodes instead of the held-out set, at each one's
+first frame or, with ``--test-frame grasp``, its last frame before the first grasp: the arm is
+then in view over the first object, which the pretraining scenes (the arm at home) never show.
 
 The headline, fixed before any result: the median held-out error over all objects, per size.
 The policy's denoising loss is a weaker teacher than direct regression, so an encoder that
@@ -31,7 +34,7 @@ the policy's training, not the pixels.
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
         [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random]
-        [--train-dataset PATH] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
+        [--train-dataset PATH] [--test-dataset PATH] [--test-frame start|grasp] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
         [--frozen-encoder FILE_OR_RUN]
 
 ``--frozen-encoder PATH`` asks whether an encoder already trained (an encoder file, or a ``policy
@@ -87,16 +90,24 @@ def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[in
         env.close()
 
 
-def dataset_set(path: Path, camera: str, count: int | None) -> tuple[list[dict[str, np.ndarray]], np.ndarray]:
-    """The initial object poses and ``camera``'s first frame, ``uint8 (N, H, W, 3)``, of the first
+def dataset_set(path: Path, camera: str, count: int | None,
+                at: str = "start") -> tuple[list[dict[str, np.ndarray]], np.ndarray]:
+    """The initial object poses and one ``camera`` frame each, ``uint8 (N, H, W, 3)``, of the first
     ``count`` (None: every) episodes of a dataset with simulator provenance (an augmented one's
-    poses with their edit applied)."""
+    poses with their edit applied). ``at``: ``start``, the first frame (the arm at home), or
+    ``grasp``, the last frame before the first gripper close (the arm over the first object, which
+    has not moved yet, so the initial poses still hold)."""
     from r2rdreamer.io import open_dataset
+    from r2rdreamer.policy.objects import first_grasp
     from r2rdreamer.sim.coverage import dataset_placements
 
     poses = dataset_placements(path)[:count]
     reader = open_dataset(path)
-    frames = [np.asarray(reader.episode(i).cameras[camera].rgb[0]) for i in range(len(poses))]
+    frames = []
+    for i in range(len(poses)):
+        episode = reader.episode(i)
+        t = 0 if at == "start" else max(first_grasp(episode.actions[:, -1]) - 1, 0)
+        frames.append(np.asarray(episode.cameras[camera].rgb[t]))
     return poses, np.stack(frames)
 
 
@@ -231,6 +242,10 @@ def main() -> None:
     ap.add_argument("--train-dataset", type=Path,
                     help="train on the first frames and initial object poses of this dataset's episodes "
                          "(an augmented one: its edited scenes), the first --train of them")
+    ap.add_argument("--test-dataset", type=Path,
+                    help="test on this dataset's episodes instead of the held-out set (their initial object poses)")
+    ap.add_argument("--test-frame", choices=("start", "grasp"), default="start",
+                    help="--test-dataset's frame per episode: the first, or the last before the first grasp")
     ap.add_argument("--resize", metavar="WxH", help="resize every image to this size (policy train's image_resize)")
     ap.add_argument("--out", type=Path, help="also write the figures to this JSON file")
     ap.add_argument("--frozen-encoder", type=Path, metavar="PATH",
@@ -250,7 +265,10 @@ def main() -> None:
     else:
         train = [task.sample_poses(np.random.default_rng(TRAIN_SEED_BASE + args.seed * 10_000 + i), "workspace")
                  for i in range(args.train)]
-    test = task.evaluation_set()
+    if args.test_dataset is not None:
+        test, test_dataset_images = dataset_set(args.test_dataset, args.camera, None, args.test_frame)
+    else:
+        test = task.evaluation_set()
     y, y_test = targets(task, train, args.order_look_alikes), targets(task, test, args.order_look_alikes)
     names = [o.name for o in task.objects]
     baseline = errors_cm(np.broadcast_to(y.mean(0), y_test.shape), y_test)
@@ -258,7 +276,9 @@ def main() -> None:
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
             "encoder_stages": args.encoder_stages, "window_z_top": args.window, "camera": args.camera,
             "crop": args.crop, "train_dataset": str(args.train_dataset) if args.train_dataset else None,
-            "resize": args.resize, "frozen_encoder": str(args.frozen_encoder) if args.frozen_encoder else None,
+            "resize": args.resize,
+            "test_dataset": str(args.test_dataset) if args.test_dataset else None, "test_frame": args.test_frame,
+            "frozen_encoder": str(args.frozen_encoder) if args.frozen_encoder else None,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
             "sizes": {}}
     print(f"{args.task}, {args.camera} camera: {args.train} workspace configurations to train on, the {len(test)} held-out ones to test; "
@@ -277,7 +297,13 @@ def main() -> None:
     print("|---|---|---|---|---|" + "---|" * len(names) + "---|---|")
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
-        test_images = render_set(task, test, size, args.camera)
+        if args.test_dataset is None:
+            test_images = render_set(task, test, size, args.camera)
+        elif test_dataset_images.shape[1:3] != (size[1], size[0]):
+            raise SystemExit(f"--test-dataset's images are {test_dataset_images.shape[2]}x{test_dataset_images.shape[1]}, "
+                             f"not {text}: give that size to --sizes")
+        else:
+            test_images = test_dataset_images
         if args.train_dataset is None:
             images = render_set(task, train, size, args.camera)
         elif dataset_images.shape[1:3] != (size[1], size[0]):
