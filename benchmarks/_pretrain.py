@@ -7,7 +7,8 @@ encoder instead, trained by ``localisation_probe.py`` to regress every object's 
 ``train`` workspace scenes rendered with the arm at home (its own seeds, apart from the
 evaluation set and from every demo's draw), then started from by ``policy train``'s
 ``encoder_weights``. The block's keys: ``train`` (scenes), ``steps``, ``batch``, ``seed``,
-``threads`` (the probe's). The encoder and the probe's figures live under ``OUT/encoders/``; a
+``threads`` (the probe's), and optionally ``arm`` (the probe's ``--arm``: ``approach`` shows the
+arm over the objects in most scenes). The encoder and the probe's figures live under ``OUT/encoders/``; a
 file that exists is reused, and the probe's command is recorded either way.
 """
 
@@ -21,21 +22,25 @@ from pathlib import Path
 
 PROBE = Path(__file__).with_name("localisation_probe.py")
 KEYS = ("train", "steps", "batch", "seed", "threads")
+OPTIONAL = {"arm": "home"}  # optional keys of the block and their defaults (the probe's --arm)
 
 
 def encoder_file(out: Path, task: str, size: str, block: dict) -> Path:
     """Where the encoder of ``task`` at ``size`` for ``block`` lives under ``out`` (its settings in the name)."""
-    tag = "_".join(f"{k}{block[k]}" for k in KEYS)
+    tag = "_".join([f"{k}{block[k]}" for k in KEYS]
+                   + [f"{k}{block[k]}" for k, default in OPTIONAL.items() if block.get(k, default) != default])
     return out / "encoders" / f"{task}_{size}_{tag}.safetensors"
 
 
 def probe_command(task: str, size: str, block: dict, settings: dict, path: Path) -> list[str]:
     """The probe's command line that trains and saves the encoder ``path`` for a policy of ``settings``."""
     missing = [k for k in KEYS if k not in block]
-    if missing or set(block) - set(KEYS):
-        raise SystemExit(f"encoder_pretrain needs exactly {', '.join(KEYS)}; got {sorted(block)}")
+    if missing or set(block) - set(KEYS) - set(OPTIONAL):
+        raise SystemExit(f"encoder_pretrain needs exactly {', '.join(KEYS)} (and may have {', '.join(OPTIONAL)}); "
+                         f"got {sorted(block)}")
     cmd = [sys.executable, str(PROBE), "--task", task, "--sizes", size, "--order-look-alikes",
            *[a for k in KEYS for a in (f"--{k}", str(block[k]))],
+           *[a for k, default in OPTIONAL.items() if block.get(k, default) != default for a in (f"--{k}", str(block[k]))],
            "--out", str(path.with_suffix(".json")), "--save-encoder", str(path)]
     if settings.get("encoder_stages") is not None:
         cmd += ["--encoder-stages", str(settings["encoder_stages"])]

@@ -22,6 +22,9 @@ what ``policy train``'s ``image_crop`` would be given). ``--crop`` sets the enco
 ``--train-dataset PATH`` trains on a dataset's scenes instead (each episode's first frame and
 initial object poses; an augmented dataset's edited scenes), tested on the same simulator
 renders; ``--resize WxH`` resizes every image as ``policy train``'s ``image_resize`` does.
+``--arm approach`` renders the training scenes with the arm moved over a random movable object
+(``approach``) in all but a quarter of them, and labels each scene with where the objects are when
+its frame is taken: an encoder taught so has seen the arm in view, as the policy's frames show it.
 ``--test-dataset PATH`` tests on a dataset's episodes instead of the held-out set, at each one's
 first frame or, with ``--test-frame grasp``, its last frame before the first grasp: the arm is
 then in view over the first object, which the pretraining scenes (the arm at home) never show.
@@ -34,7 +37,7 @@ the policy's training, not the pixels.
     .venv/bin/python benchmarks/localisation_probe.py [--task build_bridge] [--sizes 64x64,128x128]
         [--train 400] [--steps 1000] [--batch 32] [--seed 0] [--threads 1] [--order-look-alikes]
         [--encoder-stages N] [--window Z_TOP] [--camera front] [--crop random]
-        [--train-dataset PATH] [--test-dataset PATH] [--test-frame start|grasp] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
+        [--train-dataset PATH] [--arm home|approach] [--test-dataset PATH] [--test-frame start|grasp] [--resize WxH] [--out FILE.json] [--save-encoder FILE.safetensors]
         [--frozen-encoder FILE_OR_RUN]
 
 ``--frozen-encoder PATH`` asks whether an encoder already trained (an encoder file, or a ``policy
@@ -74,20 +77,54 @@ from _window import camera_named, encoder_resize, workspace_window  # benchmarks
 # Diffusion Policy's; ``centre`` crops the same window always; ``none`` sees the whole image)
 CROPS = {"random": {}, "centre": {"crop_is_random": False}, "none": {"crop_shape": None}}
 TRAIN_SEED_BASE = 500_000  # workspace draws for the probe's training set (the evaluation set has its own seeds)
+ARM_SEED = 1  # --arm approach: the arm's draws, a stream apart from the scenes' (seeded by --seed too)
+ARM_HOME_SHARE = 0.25  # --arm approach: the share of training scenes that keep the arm at home (a policy's first frames)
+APPROACH_XY_M = 0.05  # --arm approach: how far from the object, in world x and y, the arm may end
+APPROACH_Z_M = (0.03, 0.25)  # --arm approach: how high above the object's origin it ends
 
 
 def render_set(task, configurations: list[dict[str, np.ndarray]], size: tuple[int, int],
-               camera: str = "front") -> np.ndarray:
-    """``camera``'s first frame per configuration, ``uint8 (N, H, W, 3)``, the arm at home."""
+               camera: str = "front", arm_rng: np.random.Generator | None = None
+               ) -> tuple[np.ndarray, list[dict[str, np.ndarray]]]:
+    """``camera``'s frame per configuration, ``uint8 (N, H, W, 3)``, and every object's pose when
+    it was taken. The arm at home; with ``arm_rng``, moved over an object first in all but
+    ``ARM_HOME_SHARE`` of the scenes (``approach``), so the poses may differ from the
+    configurations' where the arm pushed an object."""
     env = TabletopEnv(task, (camera_named(camera),), size)
     try:
-        frames = []
+        frames, seen = [], []
         for poses in configurations:
             env.reset(poses)
+            if arm_rng is not None and arm_rng.random() >= ARM_HOME_SHARE:
+                approach(env, task, arm_rng)
             frames.append(env.observe(with_depth=False, with_masks=False)[camera][0].copy())
-        return np.stack(frames)
+            seen.append(env.object_poses())
+        return np.stack(frames), seen
     finally:
         env.close()
+
+
+def approach(env: TabletopEnv, task, rng: np.random.Generator, control_steps: int = 8) -> None:
+    """Move the arm from home towards a random point over a random movable object (within
+    ``APPROACH_XY_M`` of it in world x and y, ``APPROACH_Z_M`` above its origin), turned about
+    world z by up to 90 degrees, its gripper open or closed at random, in ``control_steps`` of the
+    task's control period: the views a policy has on its way to a grasp."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    movable = [o for o in task.objects if not o.fixture] or list(task.objects)
+    target_obj = movable[int(rng.integers(len(movable)))]
+    T_start = env.T_world_ee()
+    goal = env.object_pose(target_obj.name)[:3, 3] + np.array(
+        [rng.uniform(-APPROACH_XY_M, APPROACH_XY_M), rng.uniform(-APPROACH_XY_M, APPROACH_XY_M), rng.uniform(*APPROACH_Z_M)])
+    R_goal = Rotation.from_euler("z", rng.uniform(-np.pi / 2, np.pi / 2)) * Rotation.from_matrix(T_start[:3, :3])
+    turn = Slerp([0.0, 1.0], Rotation.concatenate([Rotation.from_matrix(T_start[:3, :3]), R_goal]))
+    gripper = float(rng.integers(2))
+    for k in range(1, control_steps + 1):
+        a = k / control_steps
+        T = np.eye(4)
+        T[:3, :3] = turn(a).as_matrix()
+        T[:3, 3] = (1 - a) * T_start[:3, 3] + a * goal
+        env.step(T, gripper)
 
 
 def dataset_set(path: Path, camera: str, count: int | None,
@@ -242,6 +279,8 @@ def main() -> None:
     ap.add_argument("--train-dataset", type=Path,
                     help="train on the first frames and initial object poses of this dataset's episodes "
                          "(an augmented one: its edited scenes), the first --train of them")
+    ap.add_argument("--arm", choices=("home", "approach"), default="home",
+                    help="the arm in the training scenes: at home, or moved over an object in most of them")
     ap.add_argument("--test-dataset", type=Path,
                     help="test on this dataset's episodes instead of the held-out set (their initial object poses)")
     ap.add_argument("--test-frame", choices=("start", "grasp"), default="start",
@@ -257,6 +296,8 @@ def main() -> None:
         raise SystemExit("--save-encoder keeps one encoder: give one --sizes entry")
     if args.frozen_encoder is not None and (args.save_encoder is not None or args.encoder_stages is not None):
         raise SystemExit("--frozen-encoder brings its own stages and is not trained: drop --encoder-stages and --save-encoder")
+    if args.arm != "home" and args.train_dataset is not None:
+        raise SystemExit("--arm moves the arm in rendered scenes: it does not apply to --train-dataset's frames")
     torch.set_num_threads(args.threads)
     task = make_task(args.task)
     if args.train_dataset is not None:
@@ -276,7 +317,7 @@ def main() -> None:
             "steps": args.steps, "batch": args.batch, "seed": args.seed, "threads": args.threads, "objects": names,
             "encoder_stages": args.encoder_stages, "window_z_top": args.window, "camera": args.camera,
             "crop": args.crop, "train_dataset": str(args.train_dataset) if args.train_dataset else None,
-            "resize": args.resize,
+            "resize": args.resize, "arm": args.arm,
             "test_dataset": str(args.test_dataset) if args.test_dataset else None, "test_frame": args.test_frame,
             "frozen_encoder": str(args.frozen_encoder) if args.frozen_encoder else None,
             "mean_predictor_cm": {"median": float(np.median(baseline)), "p90": float(np.percentile(baseline, 90))},
@@ -298,14 +339,16 @@ def main() -> None:
     for text in args.sizes.split(","):
         size = tuple(int(v) for v in text.lower().split("x"))
         if args.test_dataset is None:
-            test_images = render_set(task, test, size, args.camera)
+            test_images = render_set(task, test, size, args.camera)[0]
         elif test_dataset_images.shape[1:3] != (size[1], size[0]):
             raise SystemExit(f"--test-dataset's images are {test_dataset_images.shape[2]}x{test_dataset_images.shape[1]}, "
                              f"not {text}: give that size to --sizes")
         else:
             test_images = test_dataset_images
         if args.train_dataset is None:
-            images = render_set(task, train, size, args.camera)
+            arm_rng = np.random.default_rng((args.seed, ARM_SEED)) if args.arm == "approach" else None
+            images, seen = render_set(task, train, size, args.camera, arm_rng)
+            y = targets(task, seen, args.order_look_alikes)  # where the objects were when the frame was taken
         elif dataset_images.shape[1:3] != (size[1], size[0]):
             raise SystemExit(f"--train-dataset's images are {dataset_images.shape[2]}x{dataset_images.shape[1]}, "
                              f"not {text}: give that size to --sizes")

@@ -31,7 +31,7 @@ table, said so, and run again. A summary also records its policy setting (the `-
 `--policy-config` file's stem, with any other `--size` or `--steps`): only the `long64` cells
 make the committed table in `docs/results/cells/`; another setting's go to a sub-folder named
 after it, and a summary of another setting is never overwritten or mixed into a table.
-A setting with an `encoder_pretrain` block (`pre64_128`) starts every cell of a task from one
+A setting with an `encoder_pretrain` block (`pre64_128`, `frz64_128`, `frza64_128`) starts every cell of a task from one
 image encoder pretrained for that task (`_pretrain.py`: the localisation probe's, saved to
 `OUT/encoders/`; its command is in each cell's commands and its figures in the summary).
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
