@@ -25,10 +25,15 @@ KEYS = ("train", "steps", "batch", "seed", "threads")
 OPTIONAL = {"arm": "home"}  # optional keys of the block and their defaults (the probe's --arm)
 
 
+def _given(block: dict) -> list[str]:
+    """The block's keys that name the encoder: every required one, then the optional ones set to
+    other than their defaults (so a block without them keeps its earlier file name and command)."""
+    return [*KEYS, *(k for k, default in OPTIONAL.items() if block.get(k, default) != default)]
+
+
 def encoder_file(out: Path, task: str, size: str, block: dict) -> Path:
     """Where the encoder of ``task`` at ``size`` for ``block`` lives under ``out`` (its settings in the name)."""
-    tag = "_".join([f"{k}{block[k]}" for k in KEYS]
-                   + [f"{k}{block[k]}" for k, default in OPTIONAL.items() if block.get(k, default) != default])
+    tag = "_".join(f"{k}{block[k]}" for k in _given(block))
     return out / "encoders" / f"{task}_{size}_{tag}.safetensors"
 
 
@@ -39,8 +44,7 @@ def probe_command(task: str, size: str, block: dict, settings: dict, path: Path)
         raise SystemExit(f"encoder_pretrain needs exactly {', '.join(KEYS)} (and may have {', '.join(OPTIONAL)}); "
                          f"got {sorted(block)}")
     cmd = [sys.executable, str(PROBE), "--task", task, "--sizes", size, "--order-look-alikes",
-           *[a for k in KEYS for a in (f"--{k}", str(block[k]))],
-           *[a for k, default in OPTIONAL.items() if block.get(k, default) != default for a in (f"--{k}", str(block[k]))],
+           *[a for k in _given(block) for a in (f"--{k}", str(block[k]))],
            "--out", str(path.with_suffix(".json")), "--save-encoder", str(path)]
     if settings.get("encoder_stages") is not None:
         cmd += ["--encoder-stages", str(settings["encoder_stages"])]

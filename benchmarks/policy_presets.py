@@ -78,17 +78,15 @@ VARIANTS: dict[str, dict] = {
                   "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "encoder_frozen": True,
                   "overrides": DDPM,
                   "encoder_pretrain": {"train": 2000, "steps": 4000, "batch": 32, "seed": 0, "threads": 2}},
-    # frz64_128 with an encoder pretrained on scenes that show the arm over the objects (the probe's --arm approach):
-    # the arm-at-home encoder, kept fixed, lost the objects by about 10 cm once the arm came over them (D3)
-    "frza64_128": {"size": "128x128", "image_resize": [64, 64], "preset": "cpu", "steps": 11000, "batch": 32,
-                   "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4, "encoder_stages": 2, "encoder_frozen": True,
-                   "overrides": DDPM,
-                   "encoder_pretrain": {"train": 2000, "steps": 4000, "batch": 32, "seed": 0, "threads": 2,
-                                        "arm": "approach"}},
     # one observation frame: half the image encoder's work per sample, so more steps per hour
     "lean64": {"size": "64x64", "preset": "cpu", "steps": 10000, "ema": 0.9999, "lr_schedule": "cosine", "lr": 3e-4,
                "overrides": {**DDPM, "n_obs_steps": 1}},
 }
+
+# frz64_128 with an encoder pretrained on scenes that show the arm over the objects (the probe's --arm approach):
+# the arm-at-home encoder, kept fixed, lost the objects by about 10 cm once the arm came over them (D3)
+VARIANTS["frza64_128"] = {**VARIANTS["frz64_128"],
+                          "encoder_pretrain": {**VARIANTS["frz64_128"]["encoder_pretrain"], "arm": "approach"}}
 
 
 def main() -> None:
