@@ -88,6 +88,12 @@ VARIANTS: dict[str, dict] = {
 VARIANTS["frza64_128"] = {**VARIANTS["frz64_128"],
                           "encoder_pretrain": {**VARIANTS["frz64_128"]["encoder_pretrain"], "arm": "approach"}}
 
+# the ceiling of locating the objects (policy train's object_state, images off): obj64_128's schedule on the state and
+# every object's exact start pose instead of the camera; privileged, a diagnostic of the demos and the policy, not a
+# Table 1 setting (128x128 only names the recordings it reuses)
+VARIANTS["oracle_128"] = {"size": "128x128", "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999,
+                          "lr_schedule": "cosine", "lr": 3e-4, "overrides": DDPM, "images": False, "object_state": True}
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

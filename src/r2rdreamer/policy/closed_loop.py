@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from r2rdreamer.core.actions import gripper_closed
+from r2rdreamer.policy.object_state import OBJECT_STATE_KEY, object_state
 from r2rdreamer.policy.sampler import per_trial_noise
 
 MOVED_M = 0.03  # an object counts as moved / lifted past this distance from its start (m)
@@ -66,9 +67,12 @@ class Episode:
     """One trial's bookkeeping on its own simulator: reset to ``poses``, the last gripper
     command, how far each object rose, which stages held, and its ``Trial`` once it ends."""
 
-    def __init__(self, env, index: int, poses: dict[str, np.ndarray], frames: list | None) -> None:
+    def __init__(self, env, index: int, poses: dict[str, np.ndarray], frames: list | None,
+                 images: bool = True, objects: np.ndarray | None = None) -> None:
         env.reset(poses)
         self.env, self.index, self.frames, self.gripper = env, index, frames, 0.0
+        self.render = images or frames is not None  # a policy without images renders only for a video
+        self.objects = objects  # the policy's object state (``object_state``) of ``poses``, if it reads one
         self.start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
         self.rise = dict.fromkeys(self.start, 0.0)
         self.reached = dict.fromkeys(env.stages(), False)
@@ -77,11 +81,12 @@ class Episode:
         self.expert_grasp = expert_first_grasp(env.task, poses, env.T_world_ee())
         self.first_close: np.ndarray | None = None
 
-    def observe(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
-        """The camera's RGB ``(H, W, 3) uint8`` and the state (joints + last gripper command,
-        ``(8,) float32``); a finished trial repeats its last observation without rendering."""
+    def observe(self, camera: str) -> tuple[np.ndarray | None, np.ndarray]:
+        """The camera's RGB ``(H, W, 3) uint8`` (None when nothing needs it) and the state (joints +
+        last gripper command, ``(8,) float32``); a finished trial repeats its last observation
+        without rendering."""
         if self.result is None or self.last is None:
-            rgb = self.env.observe(with_depth=False, with_masks=False)[camera][0]
+            rgb = self.env.observe(with_depth=False, with_masks=False)[camera][0] if self.render else None
             if self.frames is not None and self.result is None:
                 self.frames.append(rgb)
             self.last = rgb, np.concatenate([self.env.joint_positions(), [self.gripper]]).astype(np.float32)
@@ -123,13 +128,18 @@ class Episode:
                             tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]), closed, error)
 
 
-def policy_actions(policy, pre, post, spec, meta, observations: list[tuple[np.ndarray, np.ndarray]]):
-    """Ask the policy for one action per observation (a batch, one row per trial); returns the
-    commanded ``T_world_ee (B, 4, 4)`` and gripper commands ``(B,)`` (None without a gripper)."""
-    images = np.stack([rgb for rgb, _ in observations])
-    obs = {meta["camera_key"]: torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0,
-           "observation.state": torch.from_numpy(np.stack([s for _, s in observations])),
+def policy_actions(policy, pre, post, spec, meta, observations: list[tuple[np.ndarray | None, np.ndarray]],
+                   objects: list[np.ndarray] | None = None):
+    """Ask the policy for one action per observation (a batch, one row per trial; ``objects``: each
+    trial's object state, for a policy that reads one); returns the commanded
+    ``T_world_ee (B, 4, 4)`` and gripper commands ``(B,)`` (None without a gripper)."""
+    obs = {"observation.state": torch.from_numpy(np.stack([s for _, s in observations])),
            "task": [meta["instruction"]] * len(observations)}
+    if meta.get("images", True):
+        images = np.stack([rgb for rgb, _ in observations])
+        obs[meta["camera_key"]] = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255.0
+    if objects is not None:
+        obs[OBJECT_STATE_KEY] = torch.from_numpy(np.stack(objects))
     with torch.inference_mode():
         action = post(policy.select_action(pre(obs)))
     return spec.decode(action.reshape(len(observations), -1).cpu().numpy())
@@ -143,7 +153,10 @@ def run_block(envs: list, policy, pre, post, spec, meta: dict, camera: str,
     ``seed + i``, for at most ``limit`` control steps; ``frames[i]`` (when given) collects trial
     ``i``'s observed frames. Returns the trials in the order of ``jobs``."""
     frames = frames or {}
-    episodes = [Episode(env, i, poses, frames.get(i)) for env, (i, poses) in zip(envs, jobs)]
+    images, reads_objects = meta.get("images", True), bool(meta.get("object_state"))
+    episodes = [Episode(env, i, poses, frames.get(i), images, object_state(env.task, poses) if reads_objects else None)
+                for env, (i, poses) in zip(envs, jobs)]
+    objects = [e.objects for e in episodes] if reads_objects else None
     torch.manual_seed(seed + jobs[0][0])  # a policy that draws from the global generator (pi0, batch of one)
     generators = [torch.Generator().manual_seed(seed + i) for i, _ in jobs]
     policy.reset()
@@ -151,7 +164,7 @@ def run_block(envs: list, policy, pre, post, spec, meta: dict, camera: str,
         for step in range(limit):
             if all(e.result is not None for e in episodes):
                 break
-            T, g = policy_actions(policy, pre, post, spec, meta, [e.observe(camera) for e in episodes])
+            T, g = policy_actions(policy, pre, post, spec, meta, [e.observe(camera) for e in episodes], objects)
             for k, e in enumerate(episodes):
                 if e.result is None:
                     e.act(T[k], None if g is None else g[k], step)

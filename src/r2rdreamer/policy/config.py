@@ -82,6 +82,13 @@ class PolicyTrainConfig:
         encoder_frozen: Diffusion Policy only: keep the image encoder as it starts
             (``encoder_weights`` or ``pretrained``, one of which it needs) and train the rest, so
             what a pretraining taught the encoder is not traded for fitting the demos.
+        object_state: Diffusion Policy only: also give the policy every task object's start pose
+            (``observation.environment_state``, ``r2rdreamer.policy.object_state``), read from the
+            episodes' simulator provenance in training and from the trial's configuration in
+            ``policy eval``: exact information no camera gives, the ceiling of what locating the
+            objects can buy a policy on the same demos. Needs datasets with simulator provenance.
+        images: whether the policy sees the camera (Diffusion Policy may go without, given
+            ``object_state``: a state-only policy, much cheaper to train and to roll out).
     """
 
     preset: str = "cpu"
@@ -108,6 +115,8 @@ class PolicyTrainConfig:
     object_loss: float = 0.0
     encoder_weights: str | None = None
     encoder_frozen: bool = False
+    object_state: bool = False
+    images: bool = True
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -138,6 +147,19 @@ class PolicyTrainConfig:
             if self.encoder_weights is None and self.pretrained is None:
                 raise ValueError("encoder_frozen needs encoder_weights or pretrained: a random encoder kept fixed "
                                  "would never learn")
+        for name in ("object_state", "images"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.object_state and POLICY_TYPES[self.preset] != "diffusion":
+            raise ValueError(f"object_state is a Diffusion Policy setting; preset {self.preset!r} has none")
+        if not self.images:
+            if not self.object_state:
+                raise ValueError("images: false needs object_state: true (the policy must see the camera or the "
+                                 "objects)")
+            image_only = [n for n in ("object_loss", "encoder_weights", "encoder_frozen", "encoder_stages",
+                                      "image_crop", "image_resize") if getattr(self, n)]
+            if image_only:
+                raise ValueError(f"{', '.join(image_only)} set for a policy without images (images: false)")
         if self.encoder_stages is not None:
             if POLICY_TYPES[self.preset] != "diffusion":
                 raise ValueError(f"encoder_stages is a Diffusion Policy setting; preset {self.preset!r} has none")

@@ -43,9 +43,14 @@ def diffusion_config(inputs, outputs, image_hw: tuple[int, int], config: PolicyT
         view = {"resize_shape": tuple(config.image_resize), "crop_ratio": CROP, "crop_shape": None}
     settings = {**PRESETS[config.preset], **view, **typed_settings(DiffusionConfig, config.overrides or {}, "overrides")}
     try:
-        return DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
+        cfg = DiffusionConfig(input_features=inputs, output_features=outputs, device=device, **settings)
     except (TypeError, ValueError) as err:
         raise InputError(f"bad Diffusion Policy setting: {err}", "overrides") from None
+    if cfg.env_state_feature is not None:  # lerobot leaves an environment state unnormalised by default
+        from lerobot.configs.types import NormalizationMode
+
+        cfg.normalization_mapping = {**cfg.normalization_mapping, "ENV": NormalizationMode.MIN_MAX}
+    return cfg
 
 
 def build_policy(config: PolicyTrainConfig, inputs, outputs, image_hw: tuple[int, int], stats: dict,

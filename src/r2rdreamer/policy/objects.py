@@ -54,27 +54,43 @@ def first_grasp(gripper: np.ndarray) -> int:
     return int(closed[0]) if closed.size else int(np.asarray(gripper).size)
 
 
+def sim_starts(dataset: Path, needed_by: str) -> list:
+    """Every episode's ``StartState`` (``r2rdreamer.sim.provenance``) of a dataset; an
+    ``InputError`` naming the dataset when an episode has no simulator provenance (``needed_by``,
+    the setting that asked, needs every episode's initial object poses)."""
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.provenance import has_sim_block, start_state
+
+    reader = open_dataset(Path(dataset))
+    starts = []
+    for i in range(len(reader)):
+        episode = reader.episode(i)
+        if not has_sim_block(episode.provenance.extra):
+            raise InputError(f"episode {i} has no simulator provenance: {needed_by} needs every episode's initial "
+                             "object poses", str(dataset))
+        starts.append(start_state(episode))
+    if len({s.task for s in starts}) > 1:
+        raise InputError(f"episodes of several tasks ({', '.join(sorted({s.task for s in starts}))}): {needed_by} "
+                         "needs one task's objects", str(dataset))
+    return starts
+
+
 def object_targets(dataset: Path) -> ObjectTargets:
     """The targets of a LeRobot dataset whose every episode has simulator provenance and a
     gripper column in its actions; an ``InputError`` naming the dataset otherwise
     (``object_loss`` needs to know where the objects start, which only a simulator's record or
     an augmentation of one says, and when the first grasp may move one)."""
     from r2rdreamer.io import open_dataset
-    from r2rdreamer.sim.provenance import has_sim_block, start_state
     from r2rdreamer.sim.tasks import make_task
 
+    starts = sim_starts(Path(dataset), "object_loss")
     reader = open_dataset(Path(dataset))
-    starts, grasp = [], []
+    grasp = []
     for i in range(len(reader)):
         episode = reader.episode(i)
-        if not has_sim_block(episode.provenance.extra):
-            raise InputError(f"episode {i} has no simulator provenance: object_loss needs every episode's initial "
-                             "object poses", str(dataset))
-        spec = episode.action_spec
-        if spec.kind == "unspecified" or not spec.gripper:
+        if episode.action_spec.kind == "unspecified" or not episode.action_spec.gripper:
             raise InputError(f"episode {i}'s actions have no gripper column: object_loss counts the frames "
                              "before the first grasp", str(dataset))
-        starts.append(start_state(episode))
         grasp.append(first_grasp(episode.actions[:, -1]))
     task = make_task(starts[0].task)
     names = tuple(o.name for o in task.objects)

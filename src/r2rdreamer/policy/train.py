@@ -32,6 +32,7 @@ from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
 from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
+from r2rdreamer.policy.object_state import OBJECT_STATE_KEY, WithObjectState, episode_object_states
 from r2rdreamer.policy.objects import ObjectTeacher, object_targets
 
 IMAGE_PREFIX = "observation.images."
@@ -60,6 +61,13 @@ def _features(root: Path, camera: str | None):
     inputs = {k: features[k] for k in (key, STATE_KEY)}
     outputs = {k: f for k, f in features.items() if f.type is FeatureType.ACTION}
     return meta, key, inputs, outputs
+
+
+def object_state_feature(size: int):
+    """lerobot's feature of the ``size`` object-state values (an environment state)."""
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    return PolicyFeature(type=FeatureType.ENV, shape=(size,))
 
 
 def policy_image_hw(image_hw: tuple[int, int], config: PolicyTrainConfig) -> tuple[int, int]:
@@ -130,23 +138,34 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     device = pick_device(config.device)
     image_hw = tuple(inputs[key_camera].shape[1:])
     seen_hw = policy_image_hw(image_hw, config)
-    inputs = {**inputs, key_camera: replace(inputs[key_camera], shape=(3, *seen_hw))}
+    if config.images:
+        inputs = {**inputs, key_camera: replace(inputs[key_camera], shape=(3, *seen_hw))}
+    else:
+        inputs = {STATE_KEY: inputs[STATE_KEY]}
+    read_inputs = inputs  # the dataset's own columns the samples read (the object state is added to them)
     actions = PolicyActions.make(first.action_spec, config.rotation)
     outputs = {k: replace(f, shape=(actions.policy.size,)) if k == "action" else f for k, f in outputs.items()}
     stats = {**meta.stats, "action": actions.stats(read_actions(dataset))}
     stats.update({k: floor_spread(stats[k], config.min_range) for k in (STATE_KEY, "action")})
+    states = episode_object_states(dataset) if config.object_state else None  # refused before anything is written
+    if states is not None:
+        inputs = {**inputs, OBJECT_STATE_KEY: object_state_feature(states.values.shape[1])}
+        stats[OBJECT_STATE_KEY] = states.stats()
     built = build_policy(config, inputs, outputs, seen_hw, stats, device)
     policy, pre, post, opt = built.policy, built.pre, built.post, built.optimizer
     objects = object_targets(dataset) if config.object_loss else None  # refused before anything is written
     fps = meta.fps
-    deltas = delta_timestamps(policy.config, inputs, fps)
+    deltas = delta_timestamps(policy.config, read_inputs, fps)
     if saved is None:
         shutil.rmtree(tmp, ignore_errors=True)
     shutil.rmtree(tmp / FRAMES_DIR, ignore_errors=True)
     tmp.mkdir(parents=True, exist_ok=True)
     base = LeRobotDataset(f"local/{dataset.name}", root=dataset, delta_timestamps=deltas, video_backend="pyav")
-    FrameCache(base, tmp / FRAMES_DIR, keys={key_camera}).install()  # the camera's video decoded once, not per sample
+    # the camera's video decoded once, not per sample (and not at all for a policy without images)
+    FrameCache(base, tmp / FRAMES_DIR, keys={key_camera} if config.images else set()).install()
     data = ReencodedDataset(base, actions)
+    if states is not None:
+        data = WithObjectState(data, states, policy.config.n_obs_steps)
     order = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch, shuffle=True, drop_last=len(data) > config.batch,
                                          generator=order, num_workers=0)
@@ -206,7 +225,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
-    encoder = image_check(policy, pre, data, log)  # after the save: a diagnostic never costs the weights
+    # after the save: a diagnostic never costs the weights
+    encoder = image_check(policy, pre, data, log) if config.images else None
     from r2rdreamer.sim.provenance import has_sim_block, start_state
 
     start = start_state(first) if has_sim_block(first.provenance.extra) else None
@@ -223,6 +243,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "epochs": round(step * config.batch / max(1, int(sum(lengths))), 2),
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
            "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
+           "images": config.images, "object_state": states.summary() if states is not None else None,
            "image_encoder": encoder, "object_loss": teacher.summary() if teacher else None, "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
