@@ -9,7 +9,8 @@ from pathlib import Path
 
 from r2rdreamer.utils.stats import newcombe, wilson
 
-CELLS = ("1", "1+aug", "1+aug-wan", "5", "15", "30")
+# "100": more workspace demos than the protocol's largest baseline, for diagnostics (not a Table 1 column of its own)
+CELLS = ("1", "1+aug", "1+aug-wan", "5", "15", "30", "100")
 LABELS = {"1": "1 source demo", "1+aug": "1 source + R2RDreamer (classical)",
           "1+aug-wan": "1 source + R2RDreamer (wan)"}
 L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
@@ -113,10 +114,11 @@ def plot(cells: dict, task: str, path: Path) -> None:
     from r2rdreamer.utils.plots import success_plot
 
     def point(s) -> tuple[float, float, float, float]:
-        return (1.0 if s.cell.startswith("1") else float(s.cell), s.successes / s.trials, *wilson(s.successes, s.trials))
+        x = 1.0 if s.cell == "1" or s.cell.startswith("1+") else float(s.cell)  # "15", "100": their counts
+        return (x, s.successes / s.trials, *wilson(s.successes, s.trials))
 
-    series = {"scripted demos (1 source; 5-30 over the workspace)":
-              [point(cells[task, c]) for c in ("1", "5", "15", "30") if (task, c) in cells]}
+    series = {"scripted demos (1 source; 5 or more over the workspace)":
+              [point(cells[task, c]) for c in ("1", "5", "15", "30", "100") if (task, c) in cells]}
     for cell in ("1+aug", "1+aug-wan"):
         if (task, cell) in cells:
             series[LABELS[cell]] = [point(cells[task, cell])]

@@ -170,9 +170,10 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
                                            look_alikes=make_task(task).look_alikes()), 4),
                  "placement_map": str(next((aug / "previews").glob("placements_*.png"), ""))}
         return subset(source, data / f"{task}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
-    workspace = data / f"{task}_workspace30"
-    made(log, workspace, "sim", "record", "--task", task, "--episodes", "30", "--seed", str(args.seed), "--placement",
-         "workspace", "--out", str(workspace), "--size", args.size, "--cameras", "front", "--quiet")
+    count = max(30, int(cell))  # one recording serves 5, 15 and 30; a larger cell's starts with the same 30
+    workspace = data / f"{task}_workspace{count}"
+    made(log, workspace, "sim", "record", "--task", task, "--episodes", str(count), "--seed", str(args.seed),
+         "--placement", "workspace", "--out", str(workspace), "--size", args.size, "--cameras", "front", "--quiet")
     return subset(workspace, data / f"{task}_{cell}", int(cell)), extra
 
 
