@@ -126,6 +126,9 @@ def main() -> None:
     if args.scene_episodes == 1 or args.scene_episodes < 0:
         ap.error(f"--scene-episodes is 0 (skip) or 2 or more, not {args.scene_episodes}")
     policy, pre, post, meta = load_run(args.run)
+    if meta.get("object_state") or not meta.get("images", True):
+        ap.error(f"{args.run}: a policy that reads the object state (object_state) is not handled here; this "
+                 "script feeds a camera image and the arm's state only")
     root = Path(meta["dataset"])
     ep = open_dataset(root).episode(0)
     actions = PolicyActions.make(ep.action_spec, meta["config"]["rotation"])

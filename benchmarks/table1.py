@@ -12,7 +12,9 @@ for these cells:
   checkpoint trained at the policy's resolution); only when the checkpoint is given;
 - `5`, `15`, `30`: that many scripted demos drawn anywhere in the task's workspace
   (`sim record --placement workspace`), as a person collecting demos spreads the objects;
-  their draws never repeat an evaluation configuration.
+  their draws never repeat an evaluation configuration;
+- `100` (only when asked for): 100 workspace demos, whose first 30 are the `30` cell's, for
+  diagnostics of how many demos a setting needs (not one of the paper's cells).
 
 Training budget, one rule for every cell: `max(--steps, ceil(--min-epochs x frames / batch))`
 steps, so no dataset is starved; each cell reports its epochs and final loss. The headline is
