@@ -4,6 +4,7 @@ success-vs-demos plot, all from cell summaries (``r2rdreamer.policy.cells.CellSu
 from __future__ import annotations
 
 import json
+import math
 import statistics
 from pathlib import Path
 
@@ -104,7 +105,10 @@ def grasp_line(outcomes, where: str) -> str:
     errors = [t["grasp_error_m"] for t in outcomes if t.get("grasp_error_m") is not None]
     if not errors:
         return f", the gripper never closed (0/{len(outcomes)}, {where})"
-    return (f", first close a median {100 * statistics.median(errors):.1f} cm from the expert's first grasp "
+    offsets = [t["grasp_offset_m"] for t in outcomes if t.get("grasp_offset_m")]
+    split = (f"; {100 * statistics.median(math.hypot(*o[:2]) for o in offsets):.1f} cm in x-y, "
+             f"{100 * statistics.median(o[2] for o in offsets):+.1f} cm in height" if offsets else "")
+    return (f", first close a median {100 * statistics.median(errors):.1f} cm from the expert's first grasp{split} "
             f"({len(errors)}/{len(outcomes)} closed, {where})")
 
 

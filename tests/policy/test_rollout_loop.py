@@ -3,6 +3,7 @@
 demo's configuration. If this failed, no trained policy could pass the ladder's first rung."""
 
 import numpy as np
+import pytest
 import torch
 
 from r2rdreamer.io import open_dataset
@@ -88,5 +89,9 @@ def test_a_trial_that_never_closes_the_gripper_has_no_first_grasp_and_one_that_c
     assert closed_trial.grasp_error_m > 0.1  # the start pose is well above the first grasp
     T_start, _ = ep.action_spec.decode(ep.actions[:1])
     assert np.allclose(closed_trial.first_close, T_start[0][:3, 3], atol=0.01)  # closed at once, where it held
-    assert first_grasp_summary([open_trial, closed_trial]) == {"closed": 1, "trials": 2,
-                                                                "error_m": [round(closed_trial.grasp_error_m, 4)] * 3}
+    offset = np.asarray(closed_trial.grasp_offset)
+    assert offset.shape == (3,) and np.linalg.norm(offset) == pytest.approx(closed_trial.grasp_error_m, abs=1e-4)
+    assert offset[2] > 0.1 and open_trial.grasp_offset == ()  # closed above the grasp: a positive height offset
+    assert first_grasp_summary([open_trial, closed_trial]) == {
+        "closed": 1, "trials": 2, "error_m": [round(closed_trial.grasp_error_m, 4)] * 3,
+        "xy_error_m": [round(float(np.hypot(*offset[:2])), 4)] * 3, "z_offset_m": [round(float(offset[2]), 4)] * 3}

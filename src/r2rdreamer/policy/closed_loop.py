@@ -34,7 +34,9 @@ class Trial:
     effector's final position in the world frame (m); ``first_close``: its position when the
     gripper was first commanded closed (empty when it never was), and ``grasp_error_m`` that
     position's distance from the task's expert's first grasp in the same configuration (m; None
-    when it never closed): where the first pick of a task goes wrong, in every trial."""
+    when it never closed): where the first pick of a task goes wrong, in every trial;
+    ``grasp_offset``: that position minus the expert's, ``(dx, dy, dz)`` in the world frame (m;
+    empty when it never closed), which tells a miss beside the object from a close too high."""
 
     index: int
     success: bool
@@ -46,12 +48,13 @@ class Trial:
     ee_end: tuple[float, ...] = ()
     first_close: tuple[float, ...] = ()
     grasp_error_m: float | None = None
+    grasp_offset: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         return {"index": self.index, "success": self.success, "reason": self.reason, "steps": self.steps,
                 "moved": list(self.moved), "lifted": list(self.lifted), "stages": list(self.stages),
                 "ee_end": list(self.ee_end), "first_close": list(self.first_close),
-                "grasp_error_m": self.grasp_error_m}
+                "grasp_error_m": self.grasp_error_m, "grasp_offset_m": list(self.grasp_offset)}
 
 
 def expert_first_grasp(task, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> np.ndarray:
@@ -122,10 +125,12 @@ class Episode:
         moved = tuple(k for k in self.start if np.linalg.norm(end[k][:3, 3] - self.start[k]) > MOVED_M)
         lifted = tuple(k for k in self.start if self.rise[k] > MOVED_M)
         closed = () if self.first_close is None else tuple(round(float(v), 5) for v in self.first_close)
+        offset = () if self.first_close is None else tuple(round(float(v), 5)
+                                                          for v in self.first_close - self.expert_grasp)
         error = None if self.first_close is None else round(float(np.linalg.norm(self.first_close - self.expert_grasp)), 5)
         self.result = Trial(self.index, bool(success), reason, steps, moved, lifted,
                             tuple(k for k, v in self.reached.items() if v),
-                            tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]), closed, error)
+                            tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]), closed, error, offset)
 
 
 def policy_actions(policy, pre, post, spec, meta, observations: list[tuple[np.ndarray | None, np.ndarray]],

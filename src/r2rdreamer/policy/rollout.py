@@ -130,10 +130,16 @@ def evaluate(run: Path, task_name: str | None = None, trials: int | None = None,
 
 def first_grasp_summary(results: list[Trial]) -> dict:
     """How many trials closed the gripper, and their first closes' distances from the expert's
-    first grasp (m: min, median, max; None when none closed)."""
-    errors = [r.grasp_error_m for r in results if r.grasp_error_m is not None]
-    spread = [round(float(f(errors)), 4) for f in (np.min, np.median, np.max)] if errors else None
-    return {"closed": len(errors), "trials": len(results), "error_m": spread}
+    first grasp (m: min, median, max; None when none closed), split into the distance in the
+    table's plane (``xy_error_m``) and the height above it (``z_offset_m``, signed: + is above)."""
+    closed = [r for r in results if r.grasp_error_m is not None]
+
+    def spread(values: list[float]) -> list[float] | None:
+        return [round(float(f(values)), 4) for f in (np.min, np.median, np.max)] if values else None
+
+    return {"closed": len(closed), "trials": len(results), "error_m": spread([r.grasp_error_m for r in closed]),
+            "xy_error_m": spread([float(np.hypot(*r.grasp_offset[:2])) for r in closed if r.grasp_offset]),
+            "z_offset_m": spread([r.grasp_offset[2] for r in closed if r.grasp_offset])}
 
 
 def sim_camera(meta: dict, run: Path):
