@@ -93,6 +93,8 @@ VARIANTS["frza64_128"] = {**VARIANTS["frz64_128"],
 # Table 1 setting (128x128 only names the recordings it reuses)
 VARIANTS["oracle_128"] = {"size": "128x128", "preset": "cpu", "steps": 11000, "batch": 32, "ema": 0.9999,
                           "lr_schedule": "cosine", "lr": 3e-4, "overrides": DDPM, "images": False, "object_state": True}
+# oracle_128 with the UNet twice as wide (the cpu preset's 64-128-256 is a quarter of Diffusion Policy's published widths)
+VARIANTS["oracle_w128_128"] = {**VARIANTS["oracle_128"], "overrides": {**DDPM, "down_dims": [128, 256, 512]}}
 
 
 def main() -> None:
