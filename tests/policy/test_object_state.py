@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from r2rdreamer.cli import main
+from _helpers import refused
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.io import open_dataset
 from r2rdreamer.policy.actions import PolicyActions
@@ -70,16 +70,16 @@ def test_bad_settings_are_refused(settings, message):
         PolicyTrainConfig(**settings)
 
 
-def test_the_command_line_refuses_them_with_one_line_and_writes_nothing(written, tmp_path, capsys):
+def test_the_command_line_refuses_them_with_one_line_and_writes_nothing(written, tmp_path, capfd):
     bad = tmp_path / "bad.yaml"
     bad.write_text("images: false\n")
-    assert main(["policy", "train", str(written["lerobot"]), "--out", str(tmp_path / "a"), "--config", str(bad)]) == 2
-    assert "images: false needs object_state: true" in capsys.readouterr().err
+    refused(capfd, "images: false needs object_state: true", "policy", "train", written["lerobot"], "--out",
+            tmp_path / "a", "--config", bad)
     good = tmp_path / "good.yaml"
     good.write_text("object_state: true\nsteps: 2\n")
-    assert main(["policy", "train", str(written["lerobot"]), "--out", str(tmp_path / "b"), "--config", str(good)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "no simulator provenance" in err[0] and str(written["lerobot"]) in err[0]
+    line = refused(capfd, "no simulator provenance", "policy", "train", written["lerobot"], "--out", tmp_path / "b",
+                   "--config", good)
+    assert str(written["lerobot"]) in line
     assert not (tmp_path / "b").exists() and not (tmp_path / ".b.partial").exists()
 
 
