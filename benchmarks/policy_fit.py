@@ -126,7 +126,7 @@ def main() -> None:
     if args.scene_episodes == 1 or args.scene_episodes < 0:
         ap.error(f"--scene-episodes is 0 (skip) or 2 or more, not {args.scene_episodes}")
     policy, pre, post, meta = load_run(args.run)
-    if meta.get("object_state") or not meta.get("images", True):
+    if meta.get("object_state"):  # images: false needs it, so this covers a policy without images too
         ap.error(f"{args.run}: a policy that reads the object state (object_state) is not handled here; this "
                  "script feeds a camera image and the arm's state only")
     root = Path(meta["dataset"])

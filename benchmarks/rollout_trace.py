@@ -39,7 +39,7 @@ def main() -> None:
     from r2rdreamer.sim.tasks import make_task
 
     policy, pre, post, meta = load_run(args.run)
-    if meta.get("object_state") or not meta.get("images", True):
+    if meta.get("object_state"):  # images: false needs it, so this covers a policy without images too
         ap.error(f"{args.run}: a policy that reads the object state (object_state) is not handled here; this "
                  "script feeds a camera image and the arm's state only")
     if args.sampler:

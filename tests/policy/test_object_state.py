@@ -170,3 +170,14 @@ def test_the_closed_loop_without_images_renders_nothing_and_solves_the_demo(data
     finally:
         env.close()
     assert trial.success, trial.reason
+
+
+def test_episodes_of_several_tasks_are_refused_naming_the_dataset(tmp_path):
+    from r2rdreamer.policy.objects import one_task
+    from r2rdreamer.sim.provenance import StartState
+
+    starts = [StartState("pot_food", {}, np.zeros(7)), StartState("build_bridge", {}, np.zeros(7))]
+    with pytest.raises(InputError, match=r"several tasks \(build_bridge, pot_food\): object_state") as err:
+        one_task(starts, tmp_path / "mixed", "object_state")
+    assert str(tmp_path / "mixed") in str(err.value)
+    assert one_task(starts[:1], tmp_path, "object_state") == starts[:1]

@@ -71,11 +71,10 @@ class Episode:
     command, how far each object rose, which stages held, and its ``Trial`` once it ends."""
 
     def __init__(self, env, index: int, poses: dict[str, np.ndarray], frames: list | None,
-                 images: bool = True, objects: np.ndarray | None = None) -> None:
+                 images: bool = True) -> None:
         env.reset(poses)
         self.env, self.index, self.frames, self.gripper = env, index, frames, 0.0
         self.render = images or frames is not None  # a policy without images renders only for a video
-        self.objects = objects  # the policy's object state (``object_state``) of ``poses``, if it reads one
         self.start = {k: T[:3, 3].copy() for k, T in env.object_poses().items()}
         self.rise = dict.fromkeys(self.start, 0.0)
         self.reached = dict.fromkeys(env.stages(), False)
@@ -125,9 +124,9 @@ class Episode:
         moved = tuple(k for k in self.start if np.linalg.norm(end[k][:3, 3] - self.start[k]) > MOVED_M)
         lifted = tuple(k for k in self.start if self.rise[k] > MOVED_M)
         closed = () if self.first_close is None else tuple(round(float(v), 5) for v in self.first_close)
-        offset = () if self.first_close is None else tuple(round(float(v), 5)
-                                                          for v in self.first_close - self.expert_grasp)
-        error = None if self.first_close is None else round(float(np.linalg.norm(self.first_close - self.expert_grasp)), 5)
+        miss = None if self.first_close is None else self.first_close - self.expert_grasp
+        offset = () if miss is None else tuple(round(float(v), 5) for v in miss)
+        error = None if miss is None else round(float(np.linalg.norm(miss)), 5)
         self.result = Trial(self.index, bool(success), reason, steps, moved, lifted,
                             tuple(k for k, v in self.reached.items() if v),
                             tuple(round(float(v), 5) for v in self.env.T_world_ee()[:3, 3]), closed, error, offset)
@@ -158,10 +157,10 @@ def run_block(envs: list, policy, pre, post, spec, meta: dict, camera: str,
     ``seed + i``, for at most ``limit`` control steps; ``frames[i]`` (when given) collects trial
     ``i``'s observed frames. Returns the trials in the order of ``jobs``."""
     frames = frames or {}
-    images, reads_objects = meta.get("images", True), bool(meta.get("object_state"))
-    episodes = [Episode(env, i, poses, frames.get(i), images, object_state(env.task, poses) if reads_objects else None)
-                for env, (i, poses) in zip(envs, jobs)]
-    objects = [e.objects for e in episodes] if reads_objects else None
+    episodes = [Episode(env, i, poses, frames.get(i), meta.get("images", True)) for env, (i, poses) in zip(envs, jobs)]
+    # the policy's object state (``object_state``) of each trial's configuration, if it reads one
+    objects = None if not meta.get("object_state") else [object_state(env.task, poses)
+                                                         for env, (_, poses) in zip(envs, jobs)]
     torch.manual_seed(seed + jobs[0][0])  # a policy that draws from the global generator (pi0, batch of one)
     generators = [torch.Generator().manual_seed(seed + i) for i, _ in jobs]
     policy.reset()

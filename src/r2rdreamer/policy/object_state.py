@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+import torch
 
 OBJECT_STATE_KEY = "observation.environment_state"
 PER_OBJECT = ("x", "y", "cos_yaw", "sin_yaw")
@@ -80,8 +81,6 @@ class WithObjectState:
     def __init__(self, data, states: EpisodeObjectStates, frames: int) -> None:
         self.data, self.frames = data, frames
         self.base = data.base  # what the training loop's image check reads
-        import torch
-
         self.values = torch.from_numpy(states.values)
 
     def __len__(self) -> int:

@@ -54,25 +54,34 @@ def first_grasp(gripper: np.ndarray) -> int:
     return int(closed[0]) if closed.size else int(np.asarray(gripper).size)
 
 
-def sim_starts(dataset: Path, needed_by: str) -> list:
-    """Every episode's ``StartState`` (``r2rdreamer.sim.provenance``) of a dataset; an
-    ``InputError`` naming the dataset when an episode has no simulator provenance (``needed_by``,
-    the setting that asked, needs every episode's initial object poses)."""
-    from r2rdreamer.io import open_dataset
+def sim_start(episode, index: int, dataset: Path, needed_by: str):
+    """The ``StartState`` (``r2rdreamer.sim.provenance``) of episode ``index`` of ``dataset``; an
+    ``InputError`` naming the dataset when it has no simulator provenance (``needed_by``, the
+    setting that asked, needs every episode's initial object poses)."""
     from r2rdreamer.sim.provenance import has_sim_block, start_state
 
-    reader = open_dataset(Path(dataset))
-    starts = []
-    for i in range(len(reader)):
-        episode = reader.episode(i)
-        if not has_sim_block(episode.provenance.extra):
-            raise InputError(f"episode {i} has no simulator provenance: {needed_by} needs every episode's initial "
-                             "object poses", str(dataset))
-        starts.append(start_state(episode))
-    if len({s.task for s in starts}) > 1:
-        raise InputError(f"episodes of several tasks ({', '.join(sorted({s.task for s in starts}))}): {needed_by} "
-                         "needs one task's objects", str(dataset))
+    if not has_sim_block(episode.provenance.extra):
+        raise InputError(f"episode {index} has no simulator provenance: {needed_by} needs every episode's initial "
+                         "object poses", str(dataset))
+    return start_state(episode)
+
+
+def one_task(starts: list, dataset: Path, needed_by: str) -> list:
+    """``starts``, refused with an ``InputError`` naming the dataset when they are of several tasks."""
+    tasks = sorted({s.task for s in starts})
+    if len(tasks) > 1:
+        raise InputError(f"episodes of several tasks ({', '.join(tasks)}): {needed_by} needs one task's objects",
+                         str(dataset))
     return starts
+
+
+def sim_starts(dataset: Path, needed_by: str) -> list:
+    """Every episode's ``StartState`` of a dataset of one task (``sim_start``, ``one_task``)."""
+    from r2rdreamer.io import open_dataset
+
+    reader = open_dataset(Path(dataset))
+    return one_task([sim_start(reader.episode(i), i, dataset, needed_by) for i in range(len(reader))], dataset,
+                    needed_by)
 
 
 def object_targets(dataset: Path) -> ObjectTargets:
@@ -83,15 +92,16 @@ def object_targets(dataset: Path) -> ObjectTargets:
     from r2rdreamer.io import open_dataset
     from r2rdreamer.sim.tasks import make_task
 
-    starts = sim_starts(Path(dataset), "object_loss")
     reader = open_dataset(Path(dataset))
-    grasp = []
-    for i in range(len(reader)):
+    starts, grasp = [], []
+    for i in range(len(reader)):  # one pass: each episode read once
         episode = reader.episode(i)
+        starts.append(sim_start(episode, i, dataset, "object_loss"))
         if episode.action_spec.kind == "unspecified" or not episode.action_spec.gripper:
             raise InputError(f"episode {i}'s actions have no gripper column: object_loss counts the frames "
                              "before the first grasp", str(dataset))
         grasp.append(first_grasp(episode.actions[:, -1]))
+    one_task(starts, dataset, "object_loss")
     task = make_task(starts[0].task)
     names = tuple(o.name for o in task.objects)
     xy = np.array([[v for n in names for v in task.by_position(s.poses)[n][:2, 3]] for s in starts])
