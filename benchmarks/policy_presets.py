@@ -95,6 +95,10 @@ VARIANTS["oracle_128"] = {"size": "128x128", "preset": "cpu", "steps": 11000, "b
                           "lr_schedule": "cosine", "lr": 3e-4, "overrides": DDPM, "images": False, "object_state": True}
 # oracle_128 with the UNet twice as wide (the cpu preset's 64-128-256 is a quarter of Diffusion Policy's published widths)
 VARIANTS["oracle_w128_128"] = {**VARIANTS["oracle_128"], "overrides": {**DDPM, "down_dims": [128, 256, 512]}}
+# the two with noise on the normalised proprioceptive state in training (policy train's state_noise), so the
+# policy reads the objects' poses at every step instead of carrying on along the arm's own motion
+VARIANTS["oracle_n10_128"] = {**VARIANTS["oracle_128"], "state_noise": 0.1}
+VARIANTS["oracle_w128_n10_128"] = {**VARIANTS["oracle_w128_128"], "state_noise": 0.1}
 
 
 def main() -> None:
