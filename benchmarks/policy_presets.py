@@ -99,6 +99,10 @@ VARIANTS["oracle_w128_128"] = {**VARIANTS["oracle_128"], "overrides": {**DDPM, "
 # policy reads the objects' poses at every step instead of carrying on along the arm's own motion
 VARIANTS["oracle_n10_128"] = {**VARIANTS["oracle_128"], "state_noise": 0.1}
 VARIANTS["oracle_w128_n10_128"] = {**VARIANTS["oracle_w128_128"], "state_noise": 0.1}
+# frza64_128 (the fixed encoder pretrained with the arm in view) with oracle_w128_128's wider UNet: the image
+# setting to try once the wide UNet carries L2 from exact object poses
+VARIANTS["frza_w128_128"] = {**VARIANTS["frza64_128"],
+                             "overrides": {**VARIANTS["frza64_128"].get("overrides", {}), "down_dims": [128, 256, 512]}}
 
 
 def main() -> None:
