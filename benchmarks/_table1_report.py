@@ -128,3 +128,33 @@ def plot(cells: dict, task: str, path: Path) -> None:
             series[LABELS[cell]] = [point(cells[task, cell])]
     success_plot(series, path, f"{task}: Diffusion Policy full success on the held-out configurations")
     print(f"plot: {path}")
+
+
+def across_settings(root: Path, protocol: str, tasks: list[str], revision, diagnostic: set[str]) -> str:
+    """Every committed policy setting's cells that bear on the ladder and the table (1, 1+aug, 30,
+    100), per task: the root of ``root`` is the ``protocol`` setting, each sub-folder another one
+    (``superseded`` and cells of an older task revision are left out). Settings in ``diagnostic``
+    read the objects' exact poses instead of images: they bound what locating the objects buys and
+    do not count for L2. Ends with L2's best image-setting figure per task."""
+    from r2rdreamer.policy.cells import current_cells, read_cells
+
+    folders = [(protocol, root)] + sorted((p.name, p) for p in root.iterdir() if p.is_dir() and p.name != "superseded")
+    rows: dict[str, list[tuple[int, str]]] = {t: [] for t in tasks}
+    best: dict[str, list[tuple[int, int]]] = {}
+    for name, folder in folders:
+        done, _ = current_cells(read_cells(folder), revision, name)
+        for (task, cell), s in sorted(done.items()):
+            if task not in rows or cell not in ("1", "1+aug", "30", "100"):
+                continue
+            rows[task].append((CELLS.index(cell), f"{cell} {s.successes}/{s.trials} {name}{'*' * (name in diagnostic)}"))
+            if cell == "30" and name not in diagnostic:
+                best.setdefault(task, []).append((s.successes, s.trials))
+    lines = ["Committed cells in every setting (held-out full success; * reads the objects' exact poses, no "
+             "images: a diagnostic):"]
+    lines += [f"  {t}: " + ("; ".join(r for _, r in sorted(rows[t])) or "none") for t in tasks]
+    l2 = [f"{t} {max(best[t])[0]}/{max(best[t])[1]} at best of {len(best[t])} setting(s)" if t in best
+          else f"{t} not run" for t in tasks]
+    met = sum(1 for b in best.values() if max(b)[0] >= L2_TARGET * max(b)[1])
+    lines.append(f"L2 in any image setting, the best 30-demo cell (target >= {L2_TARGET:.0%} on three of four "
+                 f"tasks): " + ", ".join(l2) + f": {'met' if met >= 3 else 'not met'} ({met} of {len(tasks)})")
+    return "\n".join(lines)

@@ -60,7 +60,7 @@ import time
 from pathlib import Path
 
 from _pretrain import pretrain_figures, with_pretrained_encoder
-from _table1_report import CELLS, L1_TRIALS, details, ladder, plot, preset_rows, table
+from _table1_report import CELLS, L1_TRIALS, across_settings, details, ladder, plot, preset_rows, table
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
 CELLS_DIR = Path("docs/results/cells")
@@ -361,6 +361,12 @@ def main() -> None:
     for task in all_tasks:
         if any(t == task for t, _ in done):
             plot(done, task, args.out / f"{task}_success.png")
+    here = args.cells_dir.resolve()
+    if CELLS_DIR.is_dir() and CELLS_DIR.resolve() in (here, *here.parents):  # the committed cells: all settings
+        from policy_presets import VARIANTS
+
+        diagnostic = {v for v, settings in VARIANTS.items() if settings.get("images") is False}
+        print("\n" + across_settings(CELLS_DIR, PROTOCOL_VARIANT, all_tasks, lambda t: make_task(t).revision, diagnostic))
 
 
 if __name__ == "__main__":
