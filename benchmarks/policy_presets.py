@@ -103,6 +103,9 @@ VARIANTS["oracle_w128_n10_128"] = {**VARIANTS["oracle_w128_128"], "state_noise":
 # setting to try once the wide UNet carries L2 from exact object poses
 VARIANTS["frza_w128_128"] = {**VARIANTS["frza64_128"],
                              "overrides": {**VARIANTS["frza64_128"].get("overrides", {}), "down_dims": [128, 256, 512]}}
+# oracle_w128_128's finished run of the same cell trained on for its schedule again (a warm restart: table1.py's
+# `continue`), twice the epochs at the cost of one more run: does a longer budget tighten the grasps?
+VARIANTS["oracle_w128_x2_128"] = {**VARIANTS["oracle_w128_128"], "continue": "oracle_w128_128"}
 
 
 def main() -> None:
@@ -124,8 +127,9 @@ def main() -> None:
             if (task, name) in done:
                 continue
             settings = dict(VARIANTS[name])
-            if "encoder_pretrain" in settings:
-                raise SystemExit(f"variant {name!r} pretrains its encoder per task: run it with table1.py")
+            if "encoder_pretrain" in settings or "continue" in settings:
+                raise SystemExit(f"variant {name!r} pretrains its encoder per task or continues another setting's "
+                                 "run of a cell: run it with table1.py")
             size = settings.pop("size", args.size)
             settings = with_window(settings, task, size)  # a window: the task's image_crop at this size
             source = args.out / "data" / f"{task}_source_{size}"

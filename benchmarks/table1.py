@@ -36,6 +36,9 @@ after it, and a summary of another setting is never overwritten or mixed into a 
 A setting with an `encoder_pretrain` block (`pre64_128`, `frz64_128`, `frza64_128`) starts every cell of a task from one
 image encoder pretrained for that task (`_pretrain.py`: the localisation probe's, saved to
 `OUT/encoders/`; its command is in each cell's commands and its figures in the summary).
+A setting with `continue: OTHER` (`oracle_w128_x2_128`) trains each cell on from OTHER's finished
+run of the same cell under `--out` (its `policy/` as `pretrained`: a warm restart with the schedule
+again), and its summary's `extra.continued_from` keeps that run's steps, epochs and final loss.
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
 under `--out`, so settings can share one `--out`.
 
@@ -221,12 +224,22 @@ def apply_variant(args) -> None:
         args.batch = int(used.get("batch", 8))
 
 
-def task_config(task: str, args, log: list[str]) -> Path | None:
+def continued_run(out: Path, setting: str, task: str, cell: str) -> Path:
+    """The finished run of ``task``'s ``cell`` in the policy setting ``setting`` (under ``OUT/runs/``),
+    which a ``continue`` variant trains on from; exits naming it when it is not there."""
+    run = out / "runs" / setting / f"{task}_{cell}"
+    if not (run / "run.json").is_file():
+        raise SystemExit(f"{run}: no finished run of the setting {setting!r} to continue from; run that cell first")
+    return run
+
+
+def task_config(task: str, args, log: list[str], cell: str) -> Path | None:
     """The policy config a cell of ``task`` trains with: ``--policy-config``, or a per-task copy
     of it for a variant with a ``window`` (the z top in metres: ``image_crop`` is the window that
-    holds the task's workspace in the front camera at ``--size``, ``benchmarks/_window.py``) or an
+    holds the task's workspace in the front camera at ``--size``, ``benchmarks/_window.py``), an
     ``encoder_pretrain`` block (``encoder_weights`` is the task's pretrained encoder, made here
-    unless it exists: ``benchmarks/_pretrain.py``)."""
+    unless it exists: ``benchmarks/_pretrain.py``) or a ``continue`` (the setting whose finished
+    run of the same cell is the ``pretrained`` start: a warm restart)."""
     if args.policy_config is None:
         return None
     import yaml
@@ -234,14 +247,29 @@ def task_config(task: str, args, log: list[str]) -> Path | None:
     from _window import with_window
 
     settings = yaml.safe_load(args.policy_config.read_text()) or {}
-    if args.window is None and "encoder_pretrain" not in settings:
+    if args.window is None and "encoder_pretrain" not in settings and "continue" not in settings:
         return args.policy_config
+    suffix = f"_{task}"
+    if "continue" in settings:  # warm restart from another setting's finished run of the same cell
+        earlier = continued_run(args.out, settings.pop("continue"), task, cell)
+        settings["pretrained"], suffix = str(earlier / "policy"), f"_{task}_{cell}"
     if args.window is not None:
         settings = with_window({**settings, "window": args.window}, task, args.size)
     settings = with_pretrained_encoder(settings, task, args.size, args.out, log)
-    path = args.policy_config.with_name(f"{args.policy_config.stem}_{task}.yaml")
+    path = args.policy_config.with_name(f"{args.policy_config.stem}{suffix}.yaml")
     path.write_text(yaml.safe_dump(settings))
     return path
+
+
+def continued_summary(meta: dict) -> dict | None:
+    """For a warm restart (``continue``), the run it started from: its folder, steps, epochs and
+    final loss, so the cell's total budget can be read; ``None`` for a run from random weights."""
+    start = meta["config"].get("pretrained")
+    if not start:
+        return None
+    earlier = json.loads((Path(start).parent / "run.json").read_text())
+    return {"run": str(Path(start).parent), "steps": earlier["steps"], "epochs": earlier["epochs"],
+            "final_loss": earlier["final_loss"]}
 
 
 def at_source_summary(report: dict) -> dict:
@@ -266,7 +294,7 @@ def run_cell(task: str, cell: str, root: Path, args):
     print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
     run = root / "runs" / args.setting / f"{task}_{cell}"
     if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
-        config = task_config(task, args, log)
+        config = task_config(task, args, log, cell)
         settings = ["--config", str(config)] if config else []
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []), echo=True)
@@ -292,6 +320,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                         "encoder_pretrain": pretrain_figures(meta["config"].get("encoder_weights")),
                                         "training_process_seconds": meta["seconds"],  # every process's, if resumed
                                         "resumed_at_step": meta.get("resumed_at_step"),
+                                        "continued_from": continued_summary(meta),
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
 
