@@ -109,7 +109,25 @@ def grasp_line(outcomes, where: str) -> str:
     split = (f"; {100 * statistics.median(math.hypot(*o[:2]) for o in offsets):.1f} cm in x-y, "
              f"{100 * statistics.median(o[2] for o in offsets):+.1f} cm in height" if offsets else "")
     return (f", first close a median {100 * statistics.median(errors):.1f} cm from the expert's first grasp{split} "
-            f"({len(errors)}/{len(outcomes)} closed, {where})")
+            f"({len(errors)}/{len(outcomes)} closed, {where}){follow_line(outcomes)}")
+
+
+def follow_line(outcomes) -> str:
+    """How far the first closes follow the expert's first grasps over the trials: the least-squares
+    slope of the policy's (x, y) on the expert's, per axis (1: it follows the objects; 0: it closes
+    in one place whatever the scene); empty for fewer than 8 closed trials, or summaries written
+    before they kept ``first_close``."""
+    import numpy as np
+
+    pairs = [(t["first_close"], t["grasp_offset_m"]) for t in outcomes
+             if t.get("first_close") and t.get("grasp_offset_m")]
+    if len(pairs) < 8:
+        return ""
+    close = np.array([p[0][:2] for p in pairs])
+    expert = close - np.array([p[1][:2] for p in pairs])
+    centred = expert - expert.mean(0)
+    slope = (centred * (close - close.mean(0))).sum(0) / (centred**2).sum(0)
+    return f"; it follows the expert's grasp with a slope of {slope[0]:.2f} in x and {slope[1]:.2f} in y"
 
 
 def plot(cells: dict, task: str, path: Path) -> None:

@@ -12,7 +12,8 @@ from r2rdreamer.policy.cells import CellSummary, current_cells, read_cells
 def _summary(**kw) -> CellSummary:
     report = {"device": "cpu", "per_trial": [
         {"index": 0, "success": True, "reason": "solved", "steps": 120, "moved": ["pot"], "lifted": ["pot"],
-         "stages": ["onion in the pot", "pot on the stove"], "ee_end": [0.4, 0.0, 0.2]},
+         "stages": ["onion in the pot", "pot on the stove"], "ee_end": [0.4, 0.0, 0.2],
+         "first_close": [0.41, 0.12, 0.03], "grasp_error_m": 0.004, "grasp_offset_m": [0.004, 0.0, 0.001]},
         {"index": 1, "success": False, "reason": "pot is not on the stove", "steps": 300, "moved": [], "lifted": [],
          "stages": [], "ee_end": [0.5, 0.1, 0.3]}]}
     run = {"steps": 6000, "epochs": 12.5, "final_loss": 0.041}
@@ -27,6 +28,7 @@ def test_a_cell_summary_round_trips_through_its_file(tmp_path):
     s = _summary()
     assert (s.trials, s.successes, s.epochs, s.device) == (2, 1, 12.5, "cpu")
     assert "ee_end" not in s.outcomes[0]  # only what a table needs
+    assert s.outcomes[0]["first_close"] == [0.41, 0.12, 0.03] and s.outcomes[1]["first_close"] is None
     path = s.write(tmp_path / "cells" / "pot_food_1+aug.json")
     assert CellSummary.read(path) == s
     assert not list(path.parent.glob(".*"))  # no temporary left

@@ -18,7 +18,8 @@ from typing import Any
 from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.core.errors import InputError
 
-TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages", "grasp_error_m", "grasp_offset_m")
+TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages", "first_close", "grasp_error_m",
+              "grasp_offset_m")
 
 
 def trial_outcomes(report: dict[str, Any]) -> tuple[dict[str, Any], ...]:
@@ -31,8 +32,10 @@ class CellSummary:
     """Attributes:
         task, cell: the sim task and the cell's name (``1``, ``1+aug``, ``5`` ...).
         trials, successes: held-out trials and full successes (the headline).
-        outcomes: per trial ``{index, success, reason, steps, moved, lifted, stages, grasp_error_m,
-            grasp_offset_m}`` (None in summaries written before eval recorded them).
+        outcomes: per trial ``{index, success, reason, steps, moved, lifted, stages, first_close,
+            grasp_error_m, grasp_offset_m}`` (None in summaries written before eval recorded them;
+            ``first_close``: where the gripper first closed, world metres, so with the offset the
+            expert's first grasp can be read back).
         steps, epochs, final_loss: the training budget and its result (loss: mean of the last
             tenth of the steps).
         seconds, train_seconds: wall time of the cell, and of its data + training part.
