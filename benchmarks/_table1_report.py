@@ -115,8 +115,9 @@ def grasp_line(outcomes, where: str) -> str:
 def follow_line(outcomes) -> str:
     """How far the first closes follow the expert's first grasps over the trials: the least-squares
     slope of the policy's (x, y) on the expert's, per axis (1: it follows the objects; 0: it closes
-    in one place whatever the scene); empty for fewer than 8 closed trials, or summaries written
-    before they kept ``first_close``."""
+    in one place whatever the scene); empty for fewer than 8 closed trials, for summaries written
+    before they kept ``first_close``, and where the expert's grasp spreads less than 1 cm on an axis
+    (rollouts from one configuration, ``at_source``: no slope to fit)."""
     import numpy as np
 
     pairs = [(t["first_close"], t["grasp_offset_m"]) for t in outcomes
@@ -126,6 +127,8 @@ def follow_line(outcomes) -> str:
     close = np.array([p[0][:2] for p in pairs])
     expert = close - np.array([p[1][:2] for p in pairs])
     centred = expert - expert.mean(0)
+    if (centred.std(0) < 0.01).any():
+        return ""
     slope = (centred * (close - close.mean(0))).sum(0) / (centred**2).sum(0)
     return f"; it follows the expert's grasp with a slope of {slope[0]:.2f} in x and {slope[1]:.2f} in y"
 
@@ -158,7 +161,8 @@ def across_settings(root: Path, protocol: str, tasks: list[str], revision, diagn
 
     folders = [(protocol, root)] + sorted((p.name, p) for p in root.iterdir() if p.is_dir() and p.name != "superseded")
     rows: dict[str, list[tuple[int, str]]] = {t: [] for t in tasks}
-    best: dict[str, list[tuple[int, int]]] = {}
+    best: dict[str, tuple[int, int]] = {}  # the most successes of an image setting's 30-demo cell
+    tried: dict[str, int] = {}
     for name, folder in folders:
         done, _ = current_cells(read_cells(folder), revision, name)
         for (task, cell), s in sorted(done.items()):
@@ -166,13 +170,14 @@ def across_settings(root: Path, protocol: str, tasks: list[str], revision, diagn
                 continue
             rows[task].append((CELLS.index(cell), f"{cell} {s.successes}/{s.trials} {name}{'*' * (name in diagnostic)}"))
             if cell == "30" and name not in diagnostic:
-                best.setdefault(task, []).append((s.successes, s.trials))
+                tried[task] = tried.get(task, 0) + 1
+                best[task] = max(best.get(task, (-1, 0)), (s.successes, s.trials))
     lines = ["Committed cells in every setting (held-out full success; * reads the objects' exact poses, no "
              "images: a diagnostic):"]
     lines += [f"  {t}: " + ("; ".join(r for _, r in sorted(rows[t])) or "none") for t in tasks]
-    l2 = [f"{t} {max(best[t])[0]}/{max(best[t])[1]} at best of {len(best[t])} setting(s)" if t in best
-          else f"{t} not run" for t in tasks]
-    met = sum(1 for b in best.values() if max(b)[0] >= L2_TARGET * max(b)[1])
+    l2 = [f"{t} {best[t][0]}/{best[t][1]} at best of {tried[t]} setting(s)" if t in best else f"{t} not run"
+          for t in tasks]
+    met = sum(1 for wins, trials in best.values() if wins >= L2_TARGET * trials)
     lines.append(f"L2 in any image setting, the best 30-demo cell (target >= {L2_TARGET:.0%} on three of four "
                  f"tasks): " + ", ".join(l2) + f": {'met' if met >= 3 else 'not met'} ({met} of {len(tasks)})")
     return "\n".join(lines)

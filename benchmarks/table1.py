@@ -263,9 +263,10 @@ def task_config(task: str, args, log: list[str], cell: str) -> Path | None:
 
 def continued_summary(meta: dict) -> dict | None:
     """For a warm restart (``continue``), the run it started from: its folder, steps, epochs and
-    final loss, so the cell's total budget can be read; ``None`` for a run from random weights."""
+    final loss, so the cell's total budget can be read; ``None`` for a run from random weights or
+    from a checkpoint that is not a ``policy train`` run (no ``run.json`` beside it)."""
     start = meta["config"].get("pretrained")
-    if not start:
+    if not start or not (Path(start).parent / "run.json").is_file():
         return None
     earlier = json.loads((Path(start).parent / "run.json").read_text())
     return {"run": str(Path(start).parent), "steps": earlier["steps"], "epochs": earlier["epochs"],
