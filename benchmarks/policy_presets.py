@@ -103,6 +103,10 @@ VARIANTS["oracle_w128_n10_128"] = {**VARIANTS["oracle_w128_128"], "state_noise":
 # setting to try once the wide UNet carries L2 from exact object poses
 VARIANTS["frza_w128_128"] = {**VARIANTS["frza64_128"],
                              "overrides": {**VARIANTS["frza64_128"].get("overrides", {}), "down_dims": [128, 256, 512]}}
+# obj64_128 (images at 64x64 with the object loss, the only image setting with held-out successes) with
+# oracle_w128_128's wider UNet: the image counterpart of the wide object-state ceiling
+VARIANTS["obj_w128_128"] = {**VARIANTS["obj64_128"],
+                            "overrides": {**VARIANTS["obj64_128"]["overrides"], "down_dims": [128, 256, 512]}}
 # oracle_w128_128's finished run of the same cell trained on for its schedule again (a warm restart: table1.py's
 # `continue`), twice the epochs at the cost of one more run: does a longer budget tighten the grasps?
 VARIANTS["oracle_w128_x2_128"] = {**VARIANTS["oracle_w128_128"], "continue": "oracle_w128_128"}
