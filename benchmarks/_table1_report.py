@@ -90,10 +90,26 @@ def details(cells: dict, tasks: list[str]) -> str:
             teach = s.extra.get("object_loss")
             cover += (f", object loss x{teach['weight']:g} (final {teach['final_object_loss']:.4f})"
                       if teach and teach.get("final_object_loss") is not None else "")
-            lines.append(f"  {task} {cell}: {s.steps} steps = {s.epochs:.1f} epochs, final loss {s.final_loss:.4f}, "
-                         f"{s.seconds:.0f} s on {s.device}{cover}; stages reached: "
+            lines.append(f"  {task} {cell}: {budget_line(s)}, final loss {s.final_loss:.4f}{cover}; stages reached: "
                          + (", ".join(f"{k} {v}/{s.trials}" for k, v in stages.items()) or "none"))
     return "\n".join(lines)
+
+
+def budget_line(s) -> str:
+    """A cell's steps, epochs and seconds. ``seconds`` is the last process's wall time only, so a
+    training resumed from a checkpoint adds its earlier processes' training (``policy train``'s own
+    total, kept as ``training_process_seconds``), and a warm restart (``continue``) names the run
+    it started from and that run's budget."""
+    text = f"{s.steps} steps = {s.epochs:.1f} epochs"
+    before = s.extra.get("continued_from")
+    if before:
+        text += f" after {before['steps']} steps = {before['epochs']:.1f} epochs of {before['run']}"
+    trained = s.extra.get("training_process_seconds")
+    if s.extra.get("resumed_at_step") and trained is not None:
+        total = trained + s.seconds - s.train_seconds
+        return text + (f", {total:.0f} s on {s.device} ({trained:.0f} s of training over its processes, resumed at "
+                       f"step {s.extra['resumed_at_step']})")
+    return text + f", {s.seconds:.0f} s on {s.device}"
 
 
 def grasp_line(outcomes, where: str) -> str:
