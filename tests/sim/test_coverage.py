@@ -1,6 +1,7 @@
 """Workspace demos (disjoint from the evaluation set) and the coverage of the evaluation set."""
 
 import numpy as np
+import pytest
 
 from r2rdreamer.sim.coverage import coverage, covered_ranges
 from r2rdreamer.sim.record import demo_seed
@@ -45,3 +46,24 @@ def test_coverage_counts_configurations_inside_every_objects_box():
     wrap = [{"a": pose(0.4, 0.0, 0.0, yaw)} for yaw in (np.pi - 0.2, -np.pi + 0.2)]
     near_pi = [{"a": pose(0.4, 0.0, 0.0, y)} for y in (np.pi - 0.1, -np.pi + 0.1, 0.0)]
     assert coverage(near_pi, wrap) == 2 / 3
+
+
+def test_nearest_demo_distance_is_the_worst_object_of_the_nearest_demo():
+    from r2rdreamer.sim.coverage import nearest_demo_distance
+
+    def config(a, b):
+        return {"a": pose(*a, 0.0, 0.0), "b": pose(*b, 0.0, 0.0)}
+
+    demos = [config((0.4, 0.0), (0.5, 0.2)), config((0.6, -0.2), (0.4, 0.1))]
+    evaluation = [config((0.4, 0.03), (0.5, 0.24)),   # demo 0: a 3 cm off, b 4 cm off -> 4 cm
+                  config((0.6, -0.2), (0.4, 0.1)),    # demo 1 itself -> 0
+                  config((0.4, 0.0), (0.4, 0.1))]     # a matches demo 0, b demo 1: no demo is near both
+    d = nearest_demo_distance(evaluation, demos)
+    np.testing.assert_allclose(d[:2], [0.04, 0.0], atol=1e-12)
+    assert abs(d[2] - min(0.1 * np.sqrt(2), np.hypot(0.2, 0.2))) < 1e-12
+    # look-alikes: swapping them changes nothing
+    swapped = [{"a": c["b"], "b": c["a"]} for c in evaluation]
+    np.testing.assert_allclose(nearest_demo_distance(swapped, demos, [("a", "b")]),
+                               nearest_demo_distance(evaluation, demos, [("a", "b")]))
+    with pytest.raises(ValueError, match="different objects"):
+        nearest_demo_distance(evaluation, [{"a": pose(0, 0, 0, 0)}])

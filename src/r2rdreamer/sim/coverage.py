@@ -86,3 +86,30 @@ def dataset_placements(path: Path) -> list[dict[str, np.ndarray]]:
         if has_sim_block(ep.provenance.extra):
             out.append(start_state(ep).poses)
     return out
+
+
+def nearest_demo_distance(evaluation: Iterable[Placement], demos: Iterable[Placement],
+                          look_alikes: Iterable[Sequence[str]] = ()) -> np.ndarray:
+    """``(E,)`` per evaluation configuration, the distance in metres to its nearest demo
+    configuration, a configuration's distance being the largest table-plane (x, y) distance
+    of any one object between the two (so a demo is near only when every object is).
+    ``look_alikes`` are matched by position, as in ``coverage``. Every configuration must name
+    the same objects."""
+    groups = [tuple(g) for g in look_alikes]
+    configs = [by_position(c, groups) for c in evaluation]
+    shown = [by_position(d, groups) for d in demos]
+    if not configs:
+        return np.zeros(0)
+    if not shown:
+        raise ValueError("nearest_demo_distance needs at least one demo configuration")
+    names = sorted(configs[0])
+    for c in configs + shown:
+        if sorted(c) != names:
+            raise ValueError(f"configurations name different objects: {sorted(c)} against {names}")
+
+    def xy(cs: list) -> np.ndarray:  # (*, O, 2)
+        return np.array([[np.asarray(c[n])[:2, 3] for n in names] for c in cs])
+
+    e, d = xy(configs), xy(shown)
+    per_object = np.linalg.norm(e[:, None] - d[None], axis=-1)  # (E, D, O)
+    return per_object.max(axis=-1).min(axis=-1)
