@@ -2,10 +2,12 @@
 README quotes). Recording keeps only successful expert runs, so this also prints how many
 expert attempts failed.
 
-    .venv/bin/python benchmarks/sim_success.py [--episodes 20] [--size 64x48] [--placement source|workspace]
+    .venv/bin/python benchmarks/sim_success.py [--episodes 20] [--size 64x48] [--placement source|workspace|evaluation]
 
 ``--placement workspace`` draws the objects anywhere in the task's workspace, as the Table 1
-baselines' demos are drawn.
+baselines' demos are drawn. ``--placement evaluation`` runs the expert from each of the task's 32
+held-out configurations instead (in process, nothing recorded): a policy cannot be asked to
+solve a configuration its expert fails.
 """
 
 from __future__ import annotations
@@ -23,13 +25,41 @@ from r2rdreamer.sim.tasks import TASKS
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
 
 
+def held_out(name: str, size: tuple[int, int]) -> None:
+    """Print how many of the task's held-out configurations its scripted expert solves."""
+    import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
+    from r2rdreamer.sim.env import TabletopEnv
+    from r2rdreamer.sim.record import record_demo
+    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.world import DEFAULT_CAMERAS
+
+    t0 = time.perf_counter()
+    task = make_task(name)
+    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], size)
+    failed = []
+    configs = task.evaluation_set()
+    for i, poses in enumerate(configs):
+        rec = record_demo(env, poses, f"held_out_{i:02d}", 0, i)
+        rec.store.close()
+        if not rec.success:
+            failed.append(f"{i} ({rec.reason})")
+    env.close()
+    failures = f"; failed: {', '.join(failed)}" if failed else ""
+    print(f"{name:<13} expert success {len(configs) - len(failed)}/{len(configs)} from the held-out "
+          f"configurations{failures} ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--size", default="64x48")
     ap.add_argument("--tasks", default=",".join(TASKS))
-    ap.add_argument("--placement", choices=("source", "workspace"), default="source")
+    ap.add_argument("--placement", choices=("source", "workspace", "evaluation"), default="source")
     args = ap.parse_args()
+    if args.placement == "evaluation":
+        for task in args.tasks.split(","):
+            held_out(task, tuple(int(v) for v in args.size.split("x")))
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks.split(","):
             data, report = Path(tmp) / f"{task}.hdf5", Path(tmp) / f"{task}.json"

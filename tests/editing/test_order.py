@@ -46,6 +46,13 @@ def test_workspace_edits_keep_the_look_alikes_in_their_source_order(bridge):
     assert poses["white_box_a"][1, 3] < poses["white_box_b"][1, 3]
     config = workspace_config(EditConfig(), make_task("build_bridge"), poses)
     assert config.sampling.order == (OrderRule("white_box_a", "white_box_b", "y"),)
+    # the task gives each white box its own band; over one shared region they can swap
+    regions = config.sampling.regions
+    a, b = regions["white_box_a"], regions["white_box_b"]
+    shared = dataclasses.replace(a, x=(min(a.x[0], b.x[0]), max(a.x[1], b.x[1])),
+                                 y=(min(a.y[0], b.y[0]), max(a.y[1], b.y[1])))
+    regions = {**regions, "white_box_a": shared, "white_box_b": dataclasses.replace(shared, yaw=b.yaw)}
+    config = dataclasses.replace(config, sampling=dataclasses.replace(config.sampling, regions=regions))
     ordered = Planner(source, scene.robot, config)
     free = Planner(source, scene.robot, dataclasses.replace(
         config, sampling=dataclasses.replace(config.sampling, order=())))
@@ -57,7 +64,7 @@ def test_workspace_edits_keep_the_look_alikes_in_their_source_order(bridge):
         f = free.draw(rng)
         swapped += _centre_y(free, f, "white_box_a") > _centre_y(free, f, "white_box_b")
     assert rejections["out_of_order"] > 0
-    assert swapped > 0  # without the rule the workspace regions do swap them
+    assert swapped > 0  # without the rule the shared region does swap them
 
 
 def test_an_order_rule_naming_an_unknown_object_is_refused(bridge):

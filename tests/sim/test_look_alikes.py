@@ -91,6 +91,6 @@ def test_sim_tasks_names_the_look_alikes_and_the_revision(capsys):
     assert main(["sim", "tasks", "--json"]) == 0
     rows = {t["task"]: t for t in json.loads(capsys.readouterr().out)}
     assert rows["build_bridge"]["look_alikes"] == [["white_box_a", "white_box_b"]]
-    assert rows["build_bridge"]["revision"] == 2 and rows["pot_food"]["revision"] == 1
+    assert rows["build_bridge"]["revision"] == 3 and rows["pot_food"]["revision"] == 2
     assert main(["sim", "tasks"]) == 0
     assert "look alike (named by world y, the smaller first): white_box_a, white_box_b" in capsys.readouterr().out

@@ -19,18 +19,23 @@ PILLAR_HALF = (0.02, 0.02, 0.03)
 PLANK_HALF = (0.075, 0.02, 0.015)
 SPACING = 0.11  # centre-to-centre distance of the two pillars (plank is 0.15 m long)
 PILLAR_TOL = 0.03  # box a counts as placed within this distance of its spot (m): the plank still spans
-WORKSPACE = Region(x=(0.32, 0.66), y=(-0.3, 0.3), yaw=(-0.5, 0.5))
+TABLE = Region(x=(0.32, 0.66), y=(-0.3, 0.3))  # where the carried white box may be set down
 
 
 def _objects() -> tuple[SimObject, ...]:
+    # Each box has its own band of the table, as cover_object's and hang_cup's objects do: 30
+    # workspace demos then leave a held-out configuration a median 7 cm from the nearest one,
+    # as on those tasks (16 cm when every box could stand anywhere on the table;
+    # benchmarks/demo_density.py). The white box at the smaller y is still the one carried.
     pillar = (Geom("box", PILLAR_HALF, rgba=WHITE),)
+    yaw = (-0.5, 0.5)
     return (
         SimObject("white_box_a", 1, pillar, PILLAR_HALF[2], 0.03, Region((0.40, 0.46), (-0.24, -0.18), (-0.3, 0.3)),
-                  WORKSPACE, mass=0.05),
+                  Region((0.34, 0.56), (-0.30, -0.10), yaw), mass=0.05),
         SimObject("white_box_b", 2, pillar, PILLAR_HALF[2], 0.03, Region((0.52, 0.58), (-0.03, 0.03), (-0.3, 0.3)),
-                  WORKSPACE, mass=0.05),
+                  Region((0.44, 0.66), (-0.10, 0.10), yaw), mass=0.05),
         SimObject("black_box", 3, (Geom("box", PLANK_HALF, rgba=(0.08, 0.08, 0.08, 1.0)),), PLANK_HALF[2], 0.08,
-                  Region((0.40, 0.46), (0.15, 0.21), (-0.3, 0.3)), WORKSPACE, mass=0.05),
+                  Region((0.40, 0.46), (0.15, 0.21), (-0.3, 0.3)), Region((0.34, 0.56), (0.08, 0.30), yaw), mass=0.05),
     )
 
 
@@ -39,14 +44,16 @@ class BuildBridge(Task):
     name: str = "build_bridge"
     instruction: str = "place the two white boxes apart and put the black box across them"
     objects: tuple[SimObject, ...] = field(default_factory=_objects)
-    revision: int = 2  # 2: the white boxes are named by position (the expert always carried white_box_a before)
+    # 2: the white boxes are named by position (the expert always carried white_box_a before);
+    # 3: each box in its own band of the table (anywhere on it before)
+    revision: int = 3
 
     def valid(self, poses: dict[str, np.ndarray]) -> bool:
         """The spot beside the white box at the larger y, where the other one goes, must be on
         the table and free."""
         poses = self.by_position(poses)
         target = _pillar_target(poses["white_box_b"])
-        return WORKSPACE.contains(target[:2, 3]) and all(
+        return TABLE.contains(target[:2, 3]) and all(
             np.linalg.norm(poses[n][:2, 3] - target[:2, 3]) > 0.09 for n in ("white_box_a", "black_box"))
 
     def expert(self, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> list[Waypoint]:

@@ -35,14 +35,17 @@ def _stove_geoms() -> tuple[Geom, ...]:
 
 
 def _objects() -> tuple[SimObject, ...]:
-    ws = Region(x=(0.32, 0.64), y=(-0.3, 0.3))
+    # Each object has its own band of the table (onion at +y, pot in the middle, stove at -y),
+    # as cover_object's and hang_cup's objects do: 30 workspace demos then leave a held-out
+    # configuration a median 7 cm from the nearest one, as on those tasks (14 cm when every
+    # object could stand anywhere on the 32 x 60 cm table; benchmarks/demo_density.py).
     return (
         SimObject("onion", 1, (Geom("sphere", (ONION_R,), rgba=(0.6, 0.35, 0.5, 1.0)),), ONION_R, 0.03,
-                  Region((0.40, 0.46), (0.14, 0.20)), ws, mass=0.03, friction=1.5),
+                  Region((0.40, 0.46), (0.14, 0.20)), Region((0.34, 0.58), (0.06, 0.30)), mass=0.03, friction=1.5),
         SimObject("pot", 2, _pot_geoms(), 0.0, 0.1, Region((0.48, 0.54), (-0.02, 0.04), (SIDE - 0.3, SIDE + 0.3)),
-                  Region(ws.x, ws.y, (SIDE - 0.5, SIDE + 0.5)), mass=0.1, torsional_friction=0.05),
+                  Region((0.40, 0.64), (-0.10, 0.12), (SIDE - 0.5, SIDE + 0.5)), mass=0.1, torsional_friction=0.05),
         SimObject("stove", 3, _stove_geoms(), 0.0, 0.16, Region((0.40, 0.46), (-0.26, -0.21), (-0.3, 0.3)),
-                  Region(ws.x, ws.y, (-0.5, 0.5)), fixture=True),
+                  Region((0.34, 0.54), (-0.30, -0.14), (-0.5, 0.5)), fixture=True),
     )
 
 
@@ -51,6 +54,7 @@ class PotFood(Task):
     name: str = "pot_food"
     instruction: str = "put the onion in the pot, then put the pot on the stove"
     objects: tuple[SimObject, ...] = field(default_factory=_objects)
+    revision: int = 2  # 2: each object in its own band of the table (anywhere on it before)
 
     def expert(self, poses: dict[str, np.ndarray], T_world_ee_start: np.ndarray) -> list[Waypoint]:
         onion, pot, stove = poses["onion"], poses["pot"], poses["stove"]
