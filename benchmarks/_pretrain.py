@@ -32,9 +32,12 @@ def _given(block: dict) -> list[str]:
 
 
 def encoder_file(out: Path, task: str, size: str, block: dict) -> Path:
-    """Where the encoder of ``task`` at ``size`` for ``block`` lives under ``out`` (its settings in the name)."""
+    """Where the encoder of ``task`` at ``size`` for ``block`` lives under ``out`` (its settings, and
+    the task's revision when above 1, in the name)."""
+    from r2rdreamer.sim.tasks import revision_tag
+
     tag = "_".join(f"{k}{block[k]}" for k in _given(block))
-    return out / "encoders" / f"{task}_{size}_{tag}.safetensors"
+    return out / "encoders" / f"{revision_tag(task)}_{size}_{tag}.safetensors"
 
 
 def probe_command(task: str, size: str, block: dict, settings: dict, path: Path) -> list[str]:

@@ -40,7 +40,9 @@ A setting with `continue: OTHER` (`oracle_w128_x2_128`) trains each cell on from
 run of the same cell under `--out` (its `policy/` as `pretrained`: a warm restart with the schedule
 again), and its summary's `extra.continued_from` keeps that run's steps, epochs and final loss.
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
-under `--out`, so settings can share one `--out`.
+under `--out`, so settings can share one `--out`. A task past its first revision names them
+with it (`build_bridge_r3_30`), so a new revision never reuses an earlier one's demos or
+policies, and an existing recording of another revision is refused.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
@@ -107,6 +109,21 @@ def made(log: list[str], path: Path, *args: str) -> Path:
     return path
 
 
+def recorded(log: list[str], path: Path, task: str, *args: str) -> Path:
+    """``made`` for a ``sim record`` dataset, refusing one that exists but was recorded under
+    another revision of ``task`` (its held-out set or placements have changed since)."""
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.provenance import task_revision
+    from r2rdreamer.sim.tasks import make_task
+
+    if path.exists():
+        have, now = task_revision(open_dataset(path).episode(0).provenance.extra), make_task(task).revision
+        if have != now:
+            raise SystemExit(f"{path}: recorded under {task} revision {have} (a recording that names none reads as "
+                             f"1), the task is at revision {now}; remove it or use another --out")
+    return made(log, path, *args)
+
+
 def subset(src: Path, dst: Path, count: int, extra: list[Path] = ()) -> Path:
     """The first ``count`` episodes of ``src`` (plus every episode of ``extra``) as one LeRobot
     dataset with RGB, state and action only (what the policy reads)."""
@@ -154,19 +171,20 @@ def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
 def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[Path, dict]:
     """The training dataset of a cell (made when missing) and what to record about it."""
     from r2rdreamer.sim.coverage import coverage, dataset_placements
-    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.tasks import make_task, revision_tag
 
     data, extra = root / "data" / args.size, {}  # a dataset per image size, shared by the settings
-    source = data / f"{task}_source"
-    made(log, source, "sim", "record", "--task", task, "--episodes", "1", "--seed", str(args.seed), "--out",
-         str(source), "--size", args.size, "--cameras", "front", "--quiet")
+    name = revision_tag(task)  # a task revision never reuses an earlier one's data
+    source = data / f"{name}_source"
+    recorded(log, source, task, "sim", "record", "--task", task, "--episodes", "1", "--seed", str(args.seed), "--out",
+             str(source), "--size", args.size, "--cameras", "front", "--quiet")
     if cell == "1":
-        return subset(source, data / f"{task}_1", 1), extra
+        return subset(source, data / f"{name}_1", 1), extra
     if cell.startswith("1+aug"):
         completion = ["--completion", "wan", "--completion-checkpoint", str(args.wan_checkpoint)] \
             if cell == "1+aug-wan" else ["--completion", "classical"]
-        aug = data / f"{task}_{cell}{args.num}"
-        config = workspace_run_config(source, task, data / f"{task}_workspace.yaml")
+        aug = data / f"{name}_{cell}{args.num}"
+        config = workspace_run_config(source, task, data / f"{name}_workspace.yaml")
         made(log, aug / "dataset", "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed",
              str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
         placements = dataset_placements(aug / "dataset")
@@ -174,12 +192,12 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
                  "coverage": round(coverage(make_task(task).evaluation_set(), placements,
                                            look_alikes=make_task(task).look_alikes()), 4),
                  "placement_map": str(next((aug / "previews").glob("placements_*.png"), ""))}
-        return subset(source, data / f"{task}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
+        return subset(source, data / f"{name}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
     count = max(30, int(cell))  # one recording serves 5, 15 and 30; a larger cell's starts with the same 30
-    workspace = data / f"{task}_workspace{count}"
-    made(log, workspace, "sim", "record", "--task", task, "--episodes", str(count), "--seed", str(args.seed),
-         "--placement", "workspace", "--out", str(workspace), "--size", args.size, "--cameras", "front", "--quiet")
-    return subset(workspace, data / f"{task}_{cell}", int(cell)), extra
+    workspace = data / f"{name}_workspace{count}"
+    recorded(log, workspace, task, "sim", "record", "--task", task, "--episodes", str(count), "--seed", str(args.seed),
+             "--placement", "workspace", "--out", str(workspace), "--size", args.size, "--cameras", "front", "--quiet")
+    return subset(workspace, data / f"{name}_{cell}", int(cell)), extra
 
 
 def frames_of(dataset: Path) -> int:
@@ -227,7 +245,9 @@ def apply_variant(args) -> None:
 def continued_run(out: Path, setting: str, task: str, cell: str) -> Path:
     """The finished run of ``task``'s ``cell`` in the policy setting ``setting`` (under ``OUT/runs/``),
     which a ``continue`` variant trains on from; exits naming it when it is not there."""
-    run = out / "runs" / setting / f"{task}_{cell}"
+    from r2rdreamer.sim.tasks import revision_tag
+
+    run = out / "runs" / setting / f"{revision_tag(task)}_{cell}"
     if not (run / "run.json").is_file():
         raise SystemExit(f"{run}: no finished run of the setting {setting!r} to continue from; run that cell first")
     return run
@@ -285,7 +305,7 @@ def at_source_summary(report: dict) -> dict:
 
 def run_cell(task: str, cell: str, root: Path, args):
     from r2rdreamer.policy.cells import CellSummary
-    from r2rdreamer.sim.tasks import make_task
+    from r2rdreamer.sim.tasks import make_task, revision_tag
 
     log: list[str] = []
     t0 = time.perf_counter()
@@ -293,7 +313,7 @@ def run_cell(task: str, cell: str, root: Path, args):
     frames = frames_of(data)
     steps = max(args.steps, math.ceil(args.min_epochs * frames / args.batch))
     print(f"{task} {cell}: {frames} frames, training {steps} steps ({steps * args.batch / frames:.1f} epochs)", flush=True)
-    run = root / "runs" / args.setting / f"{task}_{cell}"
+    run = root / "runs" / args.setting / f"{revision_tag(task)}_{cell}"
     if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
         config = task_config(task, args, log, cell)
         settings = ["--config", str(config)] if config else []
@@ -327,7 +347,7 @@ def run_cell(task: str, cell: str, root: Path, args):
 
 
 def main() -> None:
-    from r2rdreamer.policy.cells import current_cells, read_cells
+    from r2rdreamer.policy.cells import current_cells, read_cells, retire
     from r2rdreamer.sim.tasks import TASKS, make_task
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -378,11 +398,14 @@ def main() -> None:
         for cell in wanted:
             if (task, cell) in done:
                 continue
+            path = args.cells_dir / f"{task}_{cell}.json"
+            if (task, cell) in found:  # an earlier revision's: kept under superseded/, never overwritten
+                print(f"{task} {cell}: the earlier revision's summary moves to {retire(path)}", flush=True)
             summary = run_cell(task, cell, args.out, args)
-            summary.write(args.cells_dir / f"{task}_{cell}.json")
+            summary.write(path)
             done[task, cell] = summary
-            print(f"{task} {cell}: {summary.successes}/{summary.trials} in {summary.seconds:.0f} s "
-                  f"-> {args.cells_dir / f'{task}_{cell}.json'}", flush=True)
+            print(f"{task} {cell}: {summary.successes}/{summary.trials} in {summary.seconds:.0f} s -> {path}",
+                  flush=True)
     all_tasks = list(TASKS)
     print(f"\nDiffusion Policy, full success on the held-out configurations (from {args.cells_dir}):\n")
     print(table(done, all_tasks))

@@ -70,3 +70,17 @@ def test_a_cell_of_another_policy_setting_is_left_out_and_said_so():
         keep, stale = current_cells({("pot_food", "1+aug"): s}, lambda task: 1, "long64")
         assert keep == {} and stale == [f"pot_food 1+aug: left out, trained with the policy setting {name}, not 'long64'"]
     assert current_cells({("pot_food", "1+aug"): other}, lambda task: 1)[0] == {("pot_food", "1+aug"): other}
+
+
+def test_a_cell_of_an_earlier_revision_is_retired_before_it_runs_again(tmp_path):
+    from r2rdreamer.policy.cells import retire
+
+    old = _summary(extra={"task_revision": 2}).write(tmp_path / "pot_food_1+aug.json")
+    moved = retire(old)
+    assert moved == tmp_path / "superseded" / "pot_food_1+aug_rev2.json" and not old.exists()
+    assert CellSummary.read(moved).extra["task_revision"] == 2
+    assert read_cells(tmp_path) == {}  # the folder's table no longer sees it
+    again = _summary(extra={"task_revision": 2}).write(tmp_path / "pot_food_1+aug.json")
+    with pytest.raises(InputError, match="already exists"):
+        retire(again)
+    assert again.exists()  # nothing lost

@@ -11,6 +11,8 @@ from _helpers import TASK_STAGES, psnr
 
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
+from r2rdreamer.sim.provenance import task_revision
+from r2rdreamer.sim.tasks import make_task
 
 SIZE = "64x48"
 
@@ -33,6 +35,7 @@ def test_recorded_demos_replay_successfully(tmp_path, task):
     ep = open_dataset(data).episode(0)
     assert ep.robot.joint_positions.shape[1] == 7 and ep.action_spec.kind == "ee_pose_absolute"
     assert set(ep.provenance.extra["sim"]["initial_object_poses"]) == set(ep.object_names.values())
+    assert task_revision(ep.provenance.extra) == make_task(task).revision  # a result names what it was judged on
     report = _replay(data, tmp_path / "report.json")
     assert report["episodes"] == 2 and report["success_rate"] == 1.0, report
     # the expert ends with every sub-goal of the task holding

@@ -128,3 +128,17 @@ def current_cells(cells: dict[tuple[str, str], CellSummary], revision: Callable[
         else:
             keep[task, cell] = s
     return keep, stale
+
+
+def retire(path: Path) -> Path:
+    """Move the summary at ``path`` to ``superseded/`` beside it, named with the task revision
+    it was recorded under (``build_bridge_30_rev2.json``), so the cell can run again under the
+    current revision without overwriting the record. Refuses to replace a file already there."""
+    path = Path(path)
+    summary = CellSummary.read(path)
+    dst = path.parent / "superseded" / f"{path.stem}_rev{int(summary.extra.get('task_revision', 1))}.json"
+    if dst.exists():
+        raise InputError(f"{dst} already exists; move one of the two by hand", str(path))
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(path, dst)
+    return dst

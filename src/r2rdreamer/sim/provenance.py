@@ -1,6 +1,6 @@
 """The simulator's provenance block, written by ``sim record`` and read by the judge.
 
-A recorded episode carries ``extra["sim"]``: the task, the initial object poses
+A recorded episode carries ``extra["sim"]``: the task and its revision, the initial object poses
 ``{name: T_world_obj (4, 4)}`` and the robot's start joints. An augmented episode keeps its
 source's block unchanged and adds the pipeline's own, simulator-agnostic record of the edit
 (``extra["augment"]["start"]``: a world-frame transform per object, applied on the left to the
@@ -23,11 +23,20 @@ KEY = "sim"
 
 
 def sim_provenance(task_name: str, poses: dict[str, np.ndarray], q_start: np.ndarray, seed: int | None,
-                   attempt: int | None = None, source_episode: str | None = None) -> Provenance:
-    """Provenance with the judge's block: task, initial object poses and robot start."""
-    extra = {KEY: {"task": task_name, "q_start": np.asarray(q_start).tolist(), "attempt": attempt,
-                   "initial_object_poses": {k: np.asarray(v).tolist() for k, v in poses.items()}}}
+                   attempt: int | None = None, source_episode: str | None = None,
+                   task_revision: int = 1) -> Provenance:
+    """Provenance with the judge's block: task (and its ``Task.revision``), initial object
+    poses and robot start."""
+    extra = {KEY: {"task": task_name, "task_revision": int(task_revision), "q_start": np.asarray(q_start).tolist(),
+                   "attempt": attempt, "initial_object_poses": {k: np.asarray(v).tolist() for k, v in poses.items()}}}
     return Provenance(source="r2rdreamer.sim", source_episode=source_episode, seed=seed, extra=extra)
+
+
+def task_revision(extra: dict[str, Any]) -> int:
+    """The task revision a recorded (or augmented) episode's block was written under; 1 for a
+    block written before revisions were recorded."""
+    block = extra.get(KEY)
+    return int(block.get("task_revision", 1)) if isinstance(block, dict) else 1
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str,
         K, T = stated.get(name, (cam.K(*env.size), cam.T_world_cam))
         cameras[name] = CameraStream(name, store.frames(name, "rgb"), K, T, store.frames(name, "depth"),
                                      store.frames(name, "masks"))
-    provenance = sim_provenance(task.name, poses, q_start, seed, attempt)
+    provenance = sim_provenance(task.name, poses, q_start, seed, attempt, task_revision=task.revision)
     if stated:
         provenance.extra["sim"]["true_T_world_cam"] = {n: c.T_world_cam.tolist() for n, c in env.world.cameras.items()}
         provenance.extra["sim"]["true_fovy_deg"] = {n: c.fovy_deg for n, c in env.world.cameras.items()}

@@ -17,3 +17,10 @@ def make_task(name: str) -> Task:
     if name not in TASKS:
         raise InputError(f"unknown task {name!r}; expected one of {sorted(TASKS)}", "--task")
     return TASKS[name]()
+
+
+def revision_tag(name: str) -> str:
+    """The task's name with its revision when above 1 (``build_bridge_r3``): what the datasets,
+    runs and encoders of one revision are kept under, so a changed task never reuses them."""
+    revision = make_task(name).revision
+    return name if revision == 1 else f"{name}_r{revision}"
