@@ -8,6 +8,7 @@ here), so no recording is needed.
 With ``--cell SUMMARY --data DATASET`` it also sets a committed cell summary's per-trial outcomes
 against the distances to that cell's own training demos (read from the dataset's simulator
 provenance): success by distance, and the Spearman correlation of the first close's error with it.
+Both must be of the task's current revision (the held-out set is the current one's).
 
     .venv/bin/python benchmarks/demo_density.py [--tasks pot_food,...] [--num 5,15,30,100] [--seed 0]
         [--cell docs/results/cells/SETTING/TASK_30.json --data OUT/data/128x128/TASK_workspace30]
@@ -42,8 +43,17 @@ def density(name: str, nums: list[int], seed: int) -> None:
 def trials(summary: Path, data: Path) -> None:
     from scipy.stats import mannwhitneyu, spearmanr
 
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.provenance import task_revision
+
     cell = json.loads(summary.read_text())
     task = make_task(cell["task"])
+    have = int(cell.get("extra", {}).get("task_revision", 1))
+    recorded = task_revision(open_dataset(data).episode(0).provenance.extra)
+    if have != task.revision or recorded != task.revision:
+        raise SystemExit(f"{summary} (task revision {have}) and {data} (revision {recorded}): {task.name} is at "
+                         f"revision {task.revision}, whose held-out set they were not judged on; run this at a commit "
+                         "of their revision")
     demos = dataset_placements(data)
     d = nearest_demo_distance(task.evaluation_set(), demos, task.look_alikes())
     outcomes = sorted(cell["outcomes"], key=lambda o: o["index"])
