@@ -423,4 +423,10 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from r2rdreamer.core.errors import InputError
+
+    try:
+        main()
+    except InputError as e:  # a summary that cannot be read or moved: one line, nothing changed
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

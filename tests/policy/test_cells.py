@@ -84,3 +84,22 @@ def test_a_cell_of_an_earlier_revision_is_retired_before_it_runs_again(tmp_path)
     with pytest.raises(InputError, match="already exists"):
         retire(again)
     assert again.exists()  # nothing lost
+
+
+def test_table1_refuses_to_retire_over_a_superseded_summary_in_one_line(tmp_path):
+    """The benchmark exits 2 naming the clash, before anything is recorded or trained."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    cells = tmp_path / "cells"
+    stale = _summary(extra={"task_revision": 1, "setting": "long64"}).write(cells / "pot_food_1+aug.json")
+    _summary(extra={"task_revision": 1}).write(cells / "superseded" / "pot_food_1+aug_rev1.json")
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--out", str(tmp_path / "out"),
+                           "--cells-dir", str(cells), "--tasks", "pot_food", "--cells", "1+aug"],
+                          capture_output=True, text=True, cwd=root, timeout=120)  # it must stop before any training
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().splitlines() == [f"error: {stale}: {cells / 'superseded' / 'pot_food_1+aug_rev1.json'} "
+                                                "already exists; move one of the two by hand"]
+    assert stale.exists() and not (tmp_path / "out" / "runs").exists() and not (tmp_path / "out" / "data").exists()
