@@ -25,24 +25,23 @@ from r2rdreamer.sim.tasks import TASKS
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
 
 
-def held_out(name: str, size: tuple[int, int]) -> None:
-    """Print how many of the task's held-out configurations its scripted expert solves."""
+def held_out(name: str) -> None:
+    """Print how many of the task's held-out configurations its scripted expert solves (nothing
+    rendered: only the judge's verdict is kept)."""
     import r2rdreamer.sim  # noqa: F401  (sets up MuJoCo rendering before mujoco loads)
     from r2rdreamer.sim.env import TabletopEnv
-    from r2rdreamer.sim.record import record_demo
+    from r2rdreamer.sim.record import expert_outcome
     from r2rdreamer.sim.tasks import make_task
-    from r2rdreamer.sim.world import DEFAULT_CAMERAS
 
     t0 = time.perf_counter()
     task = make_task(name)
-    env = TabletopEnv(task, DEFAULT_CAMERAS[:1], size)
+    env = TabletopEnv(task, size=None)
     failed = []
     configs = task.evaluation_set()
     for i, poses in enumerate(configs):
-        rec = record_demo(env, poses, f"held_out_{i:02d}", 0, i)
-        rec.store.close()
-        if not rec.success:
-            failed.append(f"{i} ({rec.reason})")
+        ok, reason = expert_outcome(env, poses)
+        if not ok:
+            failed.append(f"{i} ({reason})")
     env.close()
     failures = f"; failed: {', '.join(failed)}" if failed else ""
     print(f"{name:<13} expert success {len(configs) - len(failed)}/{len(configs)} from the held-out "
@@ -52,13 +51,13 @@ def held_out(name: str, size: tuple[int, int]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--size", default="64x48")
+    ap.add_argument("--size", default="64x48", help="frame size of the recorded demos (--placement evaluation renders none)")
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--placement", choices=("source", "workspace", "evaluation"), default="source")
     args = ap.parse_args()
     if args.placement == "evaluation":
         for task in args.tasks.split(","):
-            held_out(task, tuple(int(v) for v in args.size.split("x")))
+            held_out(task)
         return
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks.split(","):

@@ -68,6 +68,16 @@ def run_episode(env: TabletopEnv, commands: np.ndarray, grippers: np.ndarray, st
     return q, ee, grip, ik_failures
 
 
+def expert_outcome(env: TabletopEnv, poses: dict[str, np.ndarray], q_start: np.ndarray = HOME_Q) -> tuple[bool, str]:
+    """Reset to ``poses`` and run the clean scripted expert without rendering a frame: the
+    judge's ``(success, reason)``, the same as ``record_demo``'s under clean conditions (frames
+    never act on the scene)."""
+    env.reset(poses, q_start)
+    waypoints = env.task.expert(env.object_poses(), env.T_world_ee())
+    run_episode(env, *densify(env.T_world_ee(), 0.0, waypoints, env.task.fps), None)
+    return env.success()
+
+
 def record_demo(env: TabletopEnv, poses: dict[str, np.ndarray], episode_id: str, seed: int, attempt: int = 0,
                 conditions: Conditions = Conditions(), q_start: np.ndarray = HOME_Q,
                 stated: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> Recording:
