@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from r2rdreamer.sim.coverage import dataset_placements, nearest_demo_distance
+from r2rdreamer.sim.coverage import dataset_placements, dataset_revision, nearest_demo_distance
 from r2rdreamer.sim.record import demo_seed
 from r2rdreamer.sim.tasks import TASKS, make_task
 
@@ -43,13 +43,10 @@ def density(name: str, nums: list[int], seed: int) -> None:
 def trials(summary: Path, data: Path) -> None:
     from scipy.stats import mannwhitneyu, spearmanr
 
-    from r2rdreamer.io import open_dataset
-    from r2rdreamer.sim.provenance import task_revision
-
     cell = json.loads(summary.read_text())
     task = make_task(cell["task"])
     have = int(cell.get("extra", {}).get("task_revision", 1))
-    recorded = task_revision(open_dataset(data).episode(0).provenance.extra)
+    recorded = dataset_revision(data)
     if have != task.revision or recorded != task.revision:
         raise SystemExit(f"{summary} (task revision {have}) and {data} (revision {recorded}): {task.name} is at "
                          f"revision {task.revision}, whose held-out set they were not judged on; run this at a commit "

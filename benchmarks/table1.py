@@ -112,12 +112,11 @@ def made(log: list[str], path: Path, *args: str) -> Path:
 def recorded(log: list[str], path: Path, task: str, *args: str) -> Path:
     """``made`` for a ``sim record`` dataset, refusing one that exists but was recorded under
     another revision of ``task`` (its held-out set or placements have changed since)."""
-    from r2rdreamer.io import open_dataset
-    from r2rdreamer.sim.provenance import task_revision
+    from r2rdreamer.sim.coverage import dataset_revision
     from r2rdreamer.sim.tasks import make_task
 
     if path.exists():
-        have, now = task_revision(open_dataset(path).episode(0).provenance.extra), make_task(task).revision
+        have, now = dataset_revision(path), make_task(task).revision
         if have != now:
             raise SystemExit(f"{path}: recorded under {task} revision {have} (a recording that names none reads as "
                              f"1), the task is at revision {now}; remove it or use another --out")

@@ -11,6 +11,7 @@ from _helpers import TASK_STAGES, psnr
 
 from r2rdreamer.cli import main
 from r2rdreamer.io import open_dataset
+from r2rdreamer.sim.coverage import dataset_revision
 from r2rdreamer.sim.provenance import task_revision
 from r2rdreamer.sim.tasks import make_task
 
@@ -36,6 +37,7 @@ def test_recorded_demos_replay_successfully(tmp_path, task):
     assert ep.robot.joint_positions.shape[1] == 7 and ep.action_spec.kind == "ee_pose_absolute"
     assert set(ep.provenance.extra["sim"]["initial_object_poses"]) == set(ep.object_names.values())
     assert task_revision(ep.provenance.extra) == make_task(task).revision  # a result names what it was judged on
+    assert dataset_revision(data) == make_task(task).revision
     report = _replay(data, tmp_path / "report.json")
     assert report["episodes"] == 2 and report["success_rate"] == 1.0, report
     # the expert ends with every sub-goal of the task holding

@@ -88,6 +88,15 @@ def dataset_placements(path: Path) -> list[dict[str, np.ndarray]]:
     return out
 
 
+def dataset_revision(path: Path) -> int:
+    """The task revision a simulator dataset was recorded under (its first episode's block,
+    ``sim.provenance.task_revision``: 1 for a recording that names none)."""
+    from r2rdreamer.io import open_dataset
+    from r2rdreamer.sim.provenance import task_revision
+
+    return task_revision(open_dataset(Path(path)).episode(0).provenance.extra)
+
+
 def nearest_demo_distance(evaluation: Iterable[Placement], demos: Iterable[Placement],
                           look_alikes: Iterable[Sequence[str]] = ()) -> np.ndarray:
     """``(E,)`` per evaluation configuration, the distance in metres to its nearest demo
