@@ -67,3 +67,28 @@ def test_nearest_demo_distance_is_the_worst_object_of_the_nearest_demo():
                                nearest_demo_distance(evaluation, demos, [("a", "b")]))
     with pytest.raises(ValueError, match="different objects"):
         nearest_demo_distance(evaluation, [{"a": pose(0, 0, 0, 0)}])
+
+
+def test_demo_density_refuses_a_cell_of_an_earlier_task_revision(tmp_path):
+    """Its distances are to the current held-out set: a summary judged on another is refused."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from r2rdreamer.cli import main
+
+    data = tmp_path / "pot_food.hdf5"
+    assert main(["sim", "record", "--task", "pot_food", "--episodes", "1", "--seed", "0", "--out", str(data),
+                 "--size", "32x24", "--quiet"]) == 0
+    now = make_task("pot_food").revision
+    root = Path(__file__).resolve().parents[2]
+    for have in (now - 1, now):
+        cell = tmp_path / f"rev{have}.json"
+        cell.write_text(json.dumps({"task": "pot_food", "cell": "30", "extra": {"task_revision": have},
+                                    "outcomes": [{"index": i, "success": i < 3} for i in range(NUM_EVALUATION)]}))
+        done = subprocess.run([sys.executable, str(root / "benchmarks" / "demo_density.py"), "--cell", str(cell),
+                               "--data", str(data)], capture_output=True, text=True, cwd=root, timeout=120)
+        refused = f"(task revision {have}) and {data} (revision {now}): pot_food is at revision {now}"
+        assert (refused in done.stderr) == (have != now), done.stderr
+        assert (done.returncode != 0) == (have != now), done.stderr
