@@ -30,6 +30,23 @@ def test_the_average_folds_each_step_in_with_its_decay_and_loads_back():
     assert d1 == pytest.approx(1 - 2 ** -0.75) and d2 == 0.5  # capped at max_decay
 
 
+def test_the_average_is_applied_for_a_block_and_the_own_weights_come_back():
+    model = torch.nn.Linear(3, 2)
+    avg = WeightAverage(model, max_decay=0.5)
+    with torch.no_grad():
+        model.weight.fill_(2.0)
+    avg.update(model)
+    own = model.weight.detach().clone()
+    with avg.applied(model) as m:
+        torch.testing.assert_close(m.weight, avg.shadow[avg.names.index("weight")])
+        assert not torch.equal(m.weight, own)
+    torch.testing.assert_close(model.weight, own)
+    with pytest.raises(RuntimeError, match="inside"):
+        with avg.applied(model):
+            raise RuntimeError("inside")
+    torch.testing.assert_close(model.weight, own)  # back after an error too
+
+
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="ema"):
         PolicyTrainConfig(ema=1.0)

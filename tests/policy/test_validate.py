@@ -108,3 +108,59 @@ def test_the_script_refuses_the_training_dataset_as_held_out(state_run, two_demo
     assert stop.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "is the run's own training dataset" in err and str(two_demos) in err
+
+
+class Killed(Exception):
+    pass
+
+
+def test_the_held_out_loss_is_logged_on_the_saved_weights_and_changes_no_training(two_demos, dataset, tmp_path):
+    from r2rdreamer.policy.validate import HeldOutLoss
+    from safetensors.torch import load_file
+
+    config = PolicyTrainConfig(steps=4, save_every=2, batch=8, ema=0.99, seed=5, overrides=SMALL)
+    plain = train_policy(two_demos, tmp_path / "plain", config, log=lambda line: None)
+    lines: list[str] = []
+    run = train_policy(two_demos, tmp_path / "val", config, log=lines.append, validation=dataset)
+    a, b = load_file(plain / "policy" / "model.safetensors"), load_file(run / "policy" / "model.safetensors")
+    assert all(torch.equal(a[k], b[k]) for k in a)  # the same weights with or without it
+    assert (run / "log.jsonl").read_text() == (plain / "log.jsonl").read_text()
+    meta = json.loads((run / "run.json").read_text())
+    assert json.loads((plain / "run.json").read_text())["validation"] is None
+    held = meta["validation"]
+    assert held["dataset"] == str(dataset) and held["episodes"] == 1 and held["seed"] == 5
+    assert [s for s, _ in held["losses"]] == [2, 4]
+    assert [line for line in lines if "held-out loss" in line] == [line for line in lines if line.startswith("step ")]
+    policy, pre, _, saved = load_run(run)  # the last figure is the saved (EMA) policy's, in eval mode
+    assert HeldOutLoss(policy, saved, dataset, seed=5)(policy, pre) == pytest.approx(held["losses"][-1][1], rel=1e-5)
+
+
+def test_a_resumed_training_keeps_its_held_out_history(two_demos, dataset, tmp_path):
+    config = PolicyTrainConfig(steps=4, save_every=2, batch=8, seed=5, overrides=SMALL)
+    whole = train_policy(two_demos, tmp_path / "whole", config, log=lambda line: None, validation=dataset)
+
+    def kill_at_2(line: str) -> None:
+        if line.startswith("step 2:"):
+            raise Killed(line)
+
+    with pytest.raises(Killed):
+        train_policy(two_demos, tmp_path / "run", config, log=kill_at_2, validation=dataset)
+    with pytest.raises(InputError, match="checkpoint of another training"):  # resumed without it: another training
+        train_policy(two_demos, tmp_path / "run", config, log=lambda line: None)
+    run = train_policy(two_demos, tmp_path / "run", config, log=lambda line: None, validation=dataset)
+    assert (json.loads((run / "run.json").read_text())["validation"]["losses"]
+            == json.loads((whole / "run.json").read_text())["validation"]["losses"])
+
+
+def test_a_bad_held_out_dataset_exits_2_naming_it_and_writes_nothing(two_demos, tmp_path, capfd):
+    from _helpers import refused
+
+    line = refused(capfd, "not a LeRobot dataset", "policy", "train", two_demos, "--out", tmp_path / "run",
+                   "--steps", "2", "--val", tmp_path / "nothing")
+    assert str(tmp_path / "nothing") in line
+    assert not (tmp_path / "run").exists() and not (tmp_path / ".run.partial").exists()
+    refused(capfd, "is the training dataset itself", "policy", "train", two_demos, "--out", tmp_path / "run",
+            "--steps", "2", "--val", two_demos)
+    assert not (tmp_path / "run").exists() and not (tmp_path / ".run.partial").exists()
+    with pytest.raises(InputError, match="scored for Diffusion Policy, not pi0"):
+        train_policy(two_demos, tmp_path / "pi0", PolicyTrainConfig(preset="pi0", steps=1), validation=two_demos)

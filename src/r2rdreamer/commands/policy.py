@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--steps", type=int, default=None)
     t.add_argument("--minutes", type=float, default=None)
     t.add_argument("--seed", type=int, default=None)
+    t.add_argument("--val", type=Path, default=None, help="a LeRobot dataset of held-out demos of the same task "
+                   "(Diffusion Policy): its denoising loss is logged every save_every steps (run.json's validation)")
     t.set_defaults(handler=run_train)
     e = psub.add_parser("eval", help="roll a trained policy out on a sim task's 32 held-out configurations")
     e.add_argument("run", type=Path)
@@ -61,7 +63,7 @@ def run_train(args: argparse.Namespace) -> int:
         config = from_mapping(PolicyTrainConfig, data, "")
     except ValueError as err:
         raise InputError(str(err), str(args.config or "policy train")) from None
-    run = train_policy(args.dataset, args.out, config)
+    run = train_policy(args.dataset, args.out, config, validation=args.val)
     print(f"trained {json.loads((run / 'run.json').read_text())['policy']} ({config.preset}) -> {run}")
     return 0
 

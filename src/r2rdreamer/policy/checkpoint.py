@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import torch
@@ -27,11 +27,15 @@ from r2rdreamer.policy.ema import WeightAverage
 STATE_FILE = "state.pt"
 
 
-def training_key(dataset: Path, config: PolicyTrainConfig) -> str:
-    """What a checkpoint must match to be resumed: the dataset's path and every setting but the
-    wall-clock budget (``minutes`` counts the current process only)."""
+def training_key(dataset: Path, config: PolicyTrainConfig, validation: Path | None = None) -> str:
+    """What a checkpoint must match to be resumed: the dataset's path, the held-out dataset's
+    when there is one, and every setting but the wall-clock budget (``minutes`` counts the
+    current process only)."""
     settings = {k: v for k, v in asdict(config).items() if k != "minutes"}
-    return json.dumps({"dataset": str(Path(dataset).resolve()), "config": settings}, sort_keys=True, default=list)
+    key = {"dataset": str(Path(dataset).resolve()), "config": settings}
+    if validation is not None:  # absent otherwise, so checkpoints written before it was kept still resume
+        key["validation"] = str(Path(validation).resolve())
+    return json.dumps(key, sort_keys=True, default=list)
 
 
 @dataclass
@@ -47,6 +51,7 @@ class Progress:
     torch_rng: torch.Tensor
     cuda_rng: list[torch.Tensor] | None = None
     seconds: float = 0.0  # absent from checkpoints written before it was kept: 0
+    validation: list = field(default_factory=list)  # [step, held-out loss] pairs (policy train --val)
 
 
 def save(folder: Path, key: str, progress: Progress, model: torch.nn.Module, optimizer: torch.optim.Optimizer,

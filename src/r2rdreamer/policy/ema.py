@@ -6,6 +6,9 @@ The decay warms up as Diffusion Policy's ``EMAModel`` does: ``1 - (1 + step) ** 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 
 POWER = 0.75
@@ -45,3 +48,16 @@ class WeightAverage:
         state = model.state_dict()
         for n, s in zip(self.names, self.shadow):
             state[n].copy_(s)
+
+    @contextmanager
+    def applied(self, model: torch.nn.Module) -> Iterator[torch.nn.Module]:
+        """``model`` with the averaged weights for the block, its own weights back after it."""
+        state = model.state_dict()
+        own = [state[n].detach().clone() for n in self.names]
+        self.copy_to(model)
+        try:
+            yield model
+        finally:
+            with torch.no_grad():
+                for n, t in zip(self.names, own):
+                    state[n].copy_(t)

@@ -28,12 +28,13 @@ from r2rdreamer.utils.device import pick_device
 from r2rdreamer.utils.plots import loss_plot
 from r2rdreamer.policy import checkpoint
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, floor_spread, read_actions
-from r2rdreamer.policy.config import PolicyTrainConfig
+from r2rdreamer.policy.config import POLICY_TYPES, PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
 from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
 from r2rdreamer.policy.object_state import OBJECT_STATE_KEY, WithObjectState, episode_object_states
 from r2rdreamer.policy.objects import ObjectTeacher, object_targets
+from r2rdreamer.policy.validate import HeldOutLoss
 
 IMAGE_PREFIX = "observation.images."
 STATE_KEY = "observation.state"
@@ -114,11 +115,15 @@ def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
                          num_training_steps=config.steps)
 
 
-def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print) -> Path:
+def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Callable[[str], None] = print,
+                 validation: Path | None = None) -> Path:
     """Train (``config.steps`` or ``config.minutes``); returns the run folder ``out``.
 
     The training state is saved every ``config.save_every`` steps in ``.OUT.partial/``; called
-    again with the same dataset and settings, it resumes there (``r2rdreamer.policy.checkpoint``)."""
+    again with the same dataset and settings, it resumes there (``r2rdreamer.policy.checkpoint``).
+    ``validation``: a LeRobot dataset of held-out demos of the same task (Diffusion Policy), whose
+    denoising loss on the EMA weights is logged every ``save_every`` steps and at the end
+    (``r2rdreamer.policy.validate.HeldOutLoss``; ``run.json``'s ``validation``)."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -131,7 +136,11 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     if out.exists():
         raise InputError("already exists", str(out))
     tmp = out.with_name(f".{out.name}.partial")
-    key = checkpoint.training_key(dataset, config)
+    if validation is not None and POLICY_TYPES[config.preset] != "diffusion":
+        raise InputError(f"a held-out dataset is scored for Diffusion Policy, not {config.preset}", "--val")
+    if validation is not None and Path(validation).resolve() == dataset.resolve():
+        raise InputError("is the training dataset itself; give demos the training does not hold", str(validation))
+    key = checkpoint.training_key(dataset, config, validation)
     saved = checkpoint.load(tmp, key)  # a killed run of this training (None: a fresh start)
     first = open_dataset(dataset).episode(0)  # our reader's checks first: a damaged file gets its own message
     meta, key_camera, inputs, outputs = _features(dataset, config.camera)
@@ -156,6 +165,12 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     objects = object_targets(dataset) if config.object_loss else None  # refused before anything is written
     fps = meta.fps
     deltas = delta_timestamps(policy.config, read_inputs, fps)
+    held = None
+    if validation is not None:  # read and checked before anything is written
+        layout = {"action_spec": first.action_spec.to_dict(), "config": {"rotation": config.rotation},
+                  "images": config.images, "camera_key": key_camera, "fps": fps,
+                  "object_state": states.summary() if states is not None else None}
+        held = HeldOutLoss(policy, layout, validation, seed=config.seed)
     if saved is None:
         shutil.rmtree(tmp, ignore_errors=True)
     shutil.rmtree(tmp / FRAMES_DIR, ignore_errors=True)
@@ -177,6 +192,7 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     if resumed is not None:
         log(f"resuming at step {resumed.step} from {tmp / checkpoint.STATE_FILE}")
     step, losses = (resumed.step, list(resumed.losses)) if resumed else (0, [])
+    scored = list(resumed.validation) if resumed else []  # [step, held-out loss]
     resumed_at, before = (resumed.step, resumed.seconds) if resumed else (None, 0.0)
     t0 = time.perf_counter()
 
@@ -209,12 +225,15 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             losses.append(denoising)
             step, done = step + 1, done + 1
             stop = step >= config.steps or late()
+            if held is not None and (step % config.save_every == 0 or stop):
+                scored.append([step, held(policy, pre, ema)])
             if step % config.save_every == 0 and not stop:
                 progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device),
-                                               seconds=before + time.perf_counter() - t0)
+                                               seconds=before + time.perf_counter() - t0, validation=scored)
                 checkpoint.save(tmp, key, progress, trained, opt, schedule, ema)
             if step % config.save_every == 0 or stop:
                 extra = f", object loss {np.mean(teacher.losses[-config.save_every:]):.4f}" if teacher else ""
+                extra += f", held-out loss {scored[-1][1]:.4f}" if held is not None else ""
                 log(f"step {step}: loss {np.mean(losses[-config.save_every:]):.4f}{extra} ({time.perf_counter() - t0:.0f} s)")
             if stop:
                 break
@@ -244,10 +263,11 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "final_loss": round(float(tail), 5),  # mean over the last tenth of the steps
            "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
            "images": config.images, "object_state": states.summary() if states is not None else None,
-           "image_encoder": encoder, "object_loss": teacher.summary() if teacher else None, "config": asdict(config)}
+           "image_encoder": encoder, "object_loss": teacher.summary() if teacher else None,
+           "validation": {**held.summary(), "losses": scored} if held is not None else None, "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
-    loss_plot(losses, tmp / "loss.png")
+    loss_plot(losses, tmp / "loss.png", held_out=scored if held is not None else None)
     shutil.rmtree(tmp / FRAMES_DIR)
     (tmp / checkpoint.STATE_FILE).unlink(missing_ok=True)
     tmp.rename(out)

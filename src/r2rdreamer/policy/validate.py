@@ -18,6 +18,7 @@ state when the run reads it):
 from __future__ import annotations
 
 import os
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -108,30 +109,81 @@ def chunk_positions(policy, post, normalised: torch.Tensor, spec: ActionSpec) ->
     return T[:, :3, 3].reshape(B, S, 3)
 
 
+def read_batches(data, frames: int, batch: int) -> list[dict]:
+    """``frames`` items of ``data`` spread over it (``spread_frames``), collated in batches of
+    ``batch``, as the policy's pre-processor takes them."""
+    idx = spread_frames(len(data), frames)
+    return [torch.utils.data.default_collate([data[int(i)] for i in idx[lo:lo + batch]])
+            for lo in range(0, len(idx), batch)]
+
+
+def mean_loss(policy, pre, batches: list[dict], seed: int) -> float:
+    """The mean denoising loss over ``batches`` (per frame), batch ``j`` under ``torch.manual_seed(seed + j)``."""
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for j, items in enumerate(batches):
+            torch.manual_seed(seed + j)
+            loss, _ = policy.forward(pre(dict(items)))
+            total, count = total + float(loss) * len(items["action"]), count + len(items["action"])
+    return total / count
+
+
+def sampled_position_errors(policy, pre, post, batches: list[dict], spec: ActionSpec, seed: int) -> list[float]:
+    """Per frame, the mean end-effector position error (metres) of a sampled chunk against the
+    demo's over its ``n_action_steps`` actions; batch ``j`` samples under ``seed + j``."""
+    start, steps = policy.config.n_obs_steps - 1, policy.config.n_action_steps
+    errors = []
+    with torch.no_grad():
+        for j, items in enumerate(batches):
+            b = pre(dict(items))
+            torch.manual_seed(seed + j)
+            sampled = policy.diffusion.generate_actions(_observations(policy, b))
+            demo = b["action"][:, start:start + steps]
+            gap = chunk_positions(policy, post, sampled, spec) - chunk_positions(policy, post, demo, spec)
+            errors.extend(np.linalg.norm(gap, axis=-1).mean(axis=1).tolist())
+    return errors
+
+
 def fit(policy, pre, post, meta: dict, root: Path, frames: int = 256, batch: int = 32, seed: int = 0) -> Fit:
     """How closely ``policy`` (a ``load_run`` policy, in eval mode) predicts the demos at ``root``
     on ``frames`` frames spread over it (``policy_dataset``); batch ``j`` draws its noise from
     ``seed + j`` for the loss and ``seed + j + 1_000_003`` for sampling."""
     data = policy_dataset(policy, meta, root)
-    idx = spread_frames(len(data), frames)
+    batches = read_batches(data, frames, batch)
     spec = ActionSpec.from_dict(meta["policy_action_spec"])
-    metric = spec.kind == "ee_pose_absolute"
-    start, steps = policy.config.n_obs_steps - 1, policy.config.n_action_steps
-    losses, errors = [], []
-    for j, lo in enumerate(range(0, len(idx), batch)):
-        items = torch.utils.data.default_collate([data[int(i)] for i in idx[lo:lo + batch]])
-        b = pre(items)
-        with torch.no_grad():
-            torch.manual_seed(seed + j)
-            loss, _ = policy.forward(b)
-            losses.append((float(loss), len(items["action"])))
-            if metric:
-                torch.manual_seed(seed + j + 1_000_003)
-                sampled = policy.diffusion.generate_actions(_observations(policy, b))
-                demo = b["action"][:, start:start + steps]
-                gap = chunk_positions(policy, post, sampled, spec) - chunk_positions(policy, post, demo, spec)
-                errors.extend(np.linalg.norm(gap, axis=-1).mean(axis=1).tolist())
-    total = sum(n for _, n in losses)
-    err = (float(np.min(errors)), float(np.median(errors)), float(np.max(errors))) if metric else None
-    episodes = int(data.base.meta.total_episodes)
-    return Fit(str(root), episodes, len(idx), sum(v * n for v, n in losses) / total, err)
+    err = None
+    if spec.kind == "ee_pose_absolute":
+        errors = sampled_position_errors(policy, pre, post, batches, spec, seed + 1_000_003)
+        err = (float(np.min(errors)), float(np.median(errors)), float(np.max(errors)))
+    n = sum(len(b["action"]) for b in batches)
+    return Fit(str(root), int(data.base.meta.total_episodes), n, mean_loss(policy, pre, batches, seed), err)
+
+
+class HeldOutLoss:
+    """The denoising loss of a policy in training on held-out frames (``policy train --val``).
+
+    ``frames`` frames spread over the dataset at ``root`` are read once (at 128x128 with two
+    observation frames, about 0.4 MB each) and scored on the EMA weights when given (what the
+    run is saved as), in eval mode (the centre crop), under seeds of their own: the
+    training's random draws and weights are the same with or without it.
+    """
+
+    def __init__(self, policy, meta: dict, root: Path, frames: int = 256, batch: int = 32, seed: int = 0) -> None:
+        data = policy_dataset(policy, meta, root)
+        self.batches = read_batches(data, frames, batch)
+        self.root, self.seed = str(root), seed
+        self.episodes = int(data.base.meta.total_episodes)
+        self.frames = sum(len(b["action"]) for b in self.batches)
+
+    def __call__(self, policy, pre, ema=None) -> float:
+        cuda = list(range(torch.cuda.device_count())) if torch.cuda.is_initialized() else []
+        with torch.random.fork_rng(devices=cuda), (ema.applied(policy) if ema is not None else nullcontext()):
+            was = policy.training
+            policy.eval()
+            try:
+                return mean_loss(policy, pre, self.batches, self.seed)
+            finally:
+                policy.train(was)
+
+    def summary(self) -> dict:
+        return {"dataset": self.root, "episodes": self.episodes, "frames": self.frames, "seed": self.seed}

@@ -35,9 +35,11 @@ def _save(fig, path: Path) -> None:
     fig.savefig(path, format="png", metadata=METADATA)
 
 
-def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4, 3.6)) -> None:
+def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4, 3.6),
+              held_out: list[tuple[int, float]] | None = None) -> None:
     """The training loss against the step (log scale): every step in grey, the running mean
-    over about 2 % of the steps in blue."""
+    over about 2 % of the steps in blue, and ``held_out`` ``(step, loss)`` points, when given,
+    joined in orange."""
     fig, ax = _figure(size)
     y = np.maximum(np.asarray(losses, np.float64), 1e-8)
     if len(y):
@@ -47,6 +49,10 @@ def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4,
         if len(y) >= k:
             mean = np.convolve(y, np.ones(k) / k, mode="valid")
             ax.plot(steps[k - 1:], mean, color=COLORS[0], linewidth=1.6, label=f"mean of {k}")
+        if held_out:
+            at, value = zip(*held_out)
+            ax.plot(at, np.maximum(value, 1e-8), "o-", color=COLORS[4], markersize=3, linewidth=1.2,
+                    label="held-out demos")
         ax.set_yscale("log")
         ax.legend(loc="upper right", fontsize=8)
         ax.set_title(f"{len(y)} steps, last mean {y[-k:].mean():.4g}", fontsize=9)
