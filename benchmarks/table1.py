@@ -39,6 +39,9 @@ image encoder pretrained for that task (`_pretrain.py`: the localisation probe's
 A setting with `continue: OTHER` (`oracle_w128_x2_128`) trains each cell on from OTHER's finished
 run of the same cell under `--out` (its `policy/` as `pretrained`: a warm restart with the schedule
 again), and its summary's `extra.continued_from` keeps that run's steps, epochs and final loss.
+With `--heldout N`, each task also gets N workspace demos seeded by `--seed` + 1 that no cell trains on, and
+every cell trained in that run logs its denoising loss on them every checkpoint (`policy train --val`; the
+training itself is the same with or without it), kept in its summary's `extra.validation`.
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
 under `--out`, so settings can share one `--out`. A task past its first revision names them
 with it (`build_bridge_r3_30`), so a new revision never reuses an earlier one's demos or
@@ -46,7 +49,7 @@ policies, and an existing recording of another revision is refused.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
-        [--eval-workers 1] [--eval-batch 8] [--policy-config P.yaml] [--preset cpu]
+        [--eval-workers 1] [--eval-batch 8] [--policy-config P.yaml] [--preset cpu] [--heldout 16]
         [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
 """
 
@@ -199,6 +202,17 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
     return subset(workspace, data / f"{name}_{cell}", int(cell)), extra
 
 
+def heldout_data(task: str, root: Path, args, log: list[str]) -> Path:
+    """``--heldout`` workspace demos of ``task`` seeded by ``--seed`` + 1 (made when missing): demos
+    no cell trains on (their draws repeat neither a training demo's nor an evaluation configuration)."""
+    from r2rdreamer.sim.tasks import revision_tag
+
+    path = root / "data" / args.size / f"{revision_tag(task)}_heldout{args.heldout}"
+    return recorded(log, path, task, "sim", "record", "--task", task, "--episodes", str(args.heldout), "--seed",
+                    str(args.seed + 1), "--placement", "workspace", "--out", str(path), "--size", args.size,
+                    "--cameras", "front", "--quiet")
+
+
 def frames_of(dataset: Path) -> int:
     from r2rdreamer.io import open_dataset
 
@@ -316,6 +330,8 @@ def run_cell(task: str, cell: str, root: Path, args):
     if not run.exists():  # a killed training resumes from its checkpoint in .RUN.partial/
         config = task_config(task, args, log, cell)
         settings = ["--config", str(config)] if config else []
+        if args.heldout:
+            settings += ["--val", str(heldout_data(task, root, args, log))]
         cli(log, "policy", "train", str(data), "--out", str(run), "--steps", str(steps), "--seed", str(args.seed),
             *settings, *(["--preset", args.preset] if args.preset else []), echo=True)
     train_s = time.perf_counter() - t0
@@ -340,6 +356,7 @@ def run_cell(task: str, cell: str, root: Path, args):
                                         "encoder_pretrain": pretrain_figures(meta["config"].get("encoder_weights")),
                                         "training_process_seconds": meta["seconds"],  # every process's, if resumed
                                         "resumed_at_step": meta.get("resumed_at_step"),
+                                        "validation": meta.get("validation"),  # --heldout's loss per checkpoint
                                         "continued_from": continued_summary(meta),
                                         "policy_config": {k: v for k, v in meta["config"].items()
                                                           if k not in ("steps", "seed", "minutes")}})
@@ -376,6 +393,10 @@ def main() -> None:
     ap.add_argument("--eval-batch", type=int, default=8,
                     help="trials per lockstep block in an evaluation (policy eval --batch; the cells before "
                          "2026-12-20 used 1: the same per-trial noise, other rounding)")
+    ap.add_argument("--heldout", type=int, default=0,
+                    help="record this many workspace demos per task with --seed + 1, which no cell trains on, and "
+                         "log each new cell's denoising loss on them (policy train --val; a cell resumes only with "
+                         "the same --heldout); 0: none")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
     args = ap.parse_args()
     apply_variant(args)

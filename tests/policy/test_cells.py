@@ -103,3 +103,34 @@ def test_table1_refuses_to_retire_over_a_superseded_summary_in_one_line(tmp_path
     assert done.stderr.strip().splitlines() == [f"error: {stale}: {cells / 'superseded' / 'pot_food_1+aug_rev1.json'} "
                                                 "already exists; move one of the two by hand"]
     assert stale.exists() and not (tmp_path / "out" / "runs").exists() and not (tmp_path / "out" / "data").exists()
+
+
+def test_table1s_held_out_demos_are_drawn_apart_from_its_training_demos(tmp_path, monkeypatch):
+    """``--heldout N``: N workspace demos from ``--seed`` + 1, recorded once, the command logged each time."""
+    import argparse
+    import importlib
+    from pathlib import Path
+
+    import numpy as np
+
+    from r2rdreamer.sim.coverage import dataset_placements
+    from r2rdreamer.sim.record import demo_seed
+    from r2rdreamer.sim.tasks import make_task, revision_tag
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    table1 = importlib.import_module("table1")
+    args = argparse.Namespace(size="64x64", seed=3, heldout=1)
+    log: list[str] = []
+    path = table1.heldout_data("build_bridge", tmp_path, args, log)
+    assert path == tmp_path / "data" / "64x64" / f"{revision_tag('build_bridge')}_heldout1"
+    assert len(log) == 1 and "--seed 4" in log[0] and "--placement workspace" in log[0]
+    task = make_task("build_bridge")
+    held, = dataset_placements(path)
+
+    def drawn(seed: int) -> dict:
+        return task.sample_poses(np.random.default_rng(demo_seed(seed, 0, "workspace")), "workspace")
+
+    assert all(np.allclose(held[k], v, atol=1e-6) for k, v in drawn(4).items())
+    assert not all(np.allclose(held[k], v, atol=1e-3) for k, v in drawn(3).items())  # the training demos' draw
+    again: list[str] = []
+    assert table1.heldout_data("build_bridge", tmp_path, args, again) == path and again == log  # not recorded twice
