@@ -49,7 +49,7 @@ def test_the_demo_chunk_decodes_to_the_datasets_own_positions(state_run, two_dem
     raw = items["action"].numpy()  # the policy's layout, in metres
     spec = ActionSpec.from_dict(meta["policy_action_spec"])
     T, _ = spec.decode(raw.reshape(-1, raw.shape[-1]))
-    positions = chunk_positions(policy, post, pre(items)["action"], spec)
+    positions = chunk_positions(post, pre(items)["action"], spec)
     assert positions.shape == (3, raw.shape[1], 3)
     assert np.allclose(positions.reshape(-1, 3), T[:, :3, 3], atol=1e-5)  # normalised and back
 
@@ -80,6 +80,10 @@ def test_a_dataset_of_other_actions_or_none_is_refused_naming_it(state_run, two_
     other = {**meta, "action_spec": {**meta["action_spec"], "rotation": "quat_xyzw"}}
     with pytest.raises(InputError, match="the run was trained on") as err:
         policy_dataset(policy, other, two_demos)
+    assert str(two_demos) in str(err.value)
+    blind = {**meta, "images": True, "camera_key": "observation.images.wrist"}
+    with pytest.raises(InputError, match="has no observation.images.wrist") as err:
+        policy_dataset(policy, blind, two_demos)
     assert str(two_demos) in str(err.value)
     elsewhere = {**meta, "object_state": {**meta["object_state"], "task": "pot_food"}}
     with pytest.raises(InputError, match="of task 'build_bridge', the run's of 'pot_food'"):

@@ -17,6 +17,7 @@ state when the run reads it):
 
 from __future__ import annotations
 
+import json
 import os
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -67,11 +68,16 @@ def policy_dataset(policy, meta: dict, root: Path):
     root = Path(root)
     if not (root / "meta" / "info.json").is_file():
         raise InputError("not a LeRobot dataset (no meta/info.json)", str(root))
+    images = meta.get("images", True)
+    features = json.loads((root / "meta" / "info.json").read_text()).get("features", {})
+    if images and meta["camera_key"] not in features:
+        cameras = sorted(k for k in features if k.startswith("observation.images.")) or "none"
+        raise InputError(f"has no {meta['camera_key']} (the run's camera); its cameras: {cameras}", str(root))
     spec = open_dataset(root).episode(0).action_spec
     if spec.to_dict() != meta["action_spec"]:
         raise InputError(f"its actions are {spec.to_dict()}, the run was trained on {meta['action_spec']}", str(root))
     actions = PolicyActions.make(spec, meta["config"]["rotation"])
-    keys = [STATE_KEY] + ([meta["camera_key"]] if meta.get("images", True) else [])
+    keys = [STATE_KEY] + ([meta["camera_key"]] if images else [])
     deltas = delta_timestamps(policy.config, dict.fromkeys(keys), meta["fps"])
     data = ReencodedDataset(LeRobotDataset(f"local/{root.name}", root=root, delta_timestamps=deltas,
                                            video_backend="pyav"), actions)
@@ -100,7 +106,7 @@ def _observations(policy, b: dict) -> dict:
     return obs
 
 
-def chunk_positions(policy, post, normalised: torch.Tensor, spec: ActionSpec) -> np.ndarray:
+def chunk_positions(post, normalised: torch.Tensor, spec: ActionSpec) -> np.ndarray:
     """``(B, S, 3)`` end-effector positions (metres) of action chunks ``(B, S, D)`` in the
     policy's normalised units."""
     B, S, D = normalised.shape
@@ -139,7 +145,7 @@ def sampled_position_errors(policy, pre, post, batches: list[dict], spec: Action
             torch.manual_seed(seed + j)
             sampled = policy.diffusion.generate_actions(_observations(policy, b))
             demo = b["action"][:, start:start + steps]
-            gap = chunk_positions(policy, post, sampled, spec) - chunk_positions(policy, post, demo, spec)
+            gap = chunk_positions(post, sampled, spec) - chunk_positions(post, demo, spec)
             errors.extend(np.linalg.norm(gap, axis=-1).mean(axis=1).tolist())
     return errors
 
