@@ -36,12 +36,12 @@ def sample_chunks(policy, pre, batch, seed: int, scheduler: str | None = None, s
     """Sampled action chunks ``(B, n_action_steps, D)`` and the demo's ``(B, n_action_steps, D)``
     for a training batch, both in the policy's normalised units."""
     from diffusers import DDPMScheduler
-    from lerobot.utils.constants import OBS_IMAGES
+
+    from r2rdreamer.policy.validate import observations
 
     cfg = policy.config
     b = pre(batch)
-    obs = {k: v for k, v in b.items() if k.startswith("observation")}
-    obs[OBS_IMAGES] = torch.stack([obs[k] for k in cfg.image_features], dim=-4)
+    obs = observations(policy, b)
     diffusion = policy.diffusion
     saved = diffusion.noise_scheduler, diffusion.num_inference_steps
     if scheduler == "DDPM":

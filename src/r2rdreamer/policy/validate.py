@@ -97,7 +97,10 @@ def spread_frames(n_items: int, frames: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_items - 1, min(frames, n_items)).round().astype(int))
 
 
-def _observations(policy, b: dict) -> dict:
+def observations(policy, b: dict) -> dict:
+    """The observation part of a pre-processed batch ``b``, its cameras stacked under
+    ``observation.images`` ``(B, n_obs_steps, n_cameras, 3, H, W)`` as the policy's sampler takes
+    them (no stack for a policy without cameras)."""
     from lerobot.utils.constants import OBS_IMAGES
 
     obs = {k: v for k, v in b.items() if k.startswith("observation")}
@@ -143,7 +146,7 @@ def sampled_position_errors(policy, pre, post, batches: list[dict], spec: Action
         for j, items in enumerate(batches):
             b = pre(dict(items))
             torch.manual_seed(seed + j)
-            sampled = policy.diffusion.generate_actions(_observations(policy, b))
+            sampled = policy.diffusion.generate_actions(observations(policy, b))
             demo = b["action"][:, start:start + steps]
             gap = chunk_positions(post, sampled, spec) - chunk_positions(post, demo, spec)
             errors.extend(np.linalg.norm(gap, axis=-1).mean(axis=1).tolist())
