@@ -110,6 +110,10 @@ VARIANTS["obj_w128_128"] = {**VARIANTS["obj64_128"],
 # oracle_w128_128's finished run of the same cell trained on for its schedule again (a warm restart: table1.py's
 # `continue`), twice the epochs at the cost of one more run: does a longer budget tighten the grasps?
 VARIANTS["oracle_w128_x2_128"] = {**VARIANTS["oracle_w128_128"], "continue": "oracle_w128_128"}
+# oracle_w128_128 stopped by its held-out demos (table1.py --heldout N; policy train's patience and keep_best): the
+# weights of the checkpoint with the lowest held-out denoising loss, once 4 checkpoints (2000 steps) in a row have not
+# lowered it; the schedule stays the 11000 steps' (S14b)
+VARIANTS["oracle_w128_best_128"] = {**VARIANTS["oracle_w128_128"], "patience": 4, "keep_best": True}
 
 
 def main() -> None:

@@ -42,6 +42,8 @@ again), and its summary's `extra.continued_from` keeps that run's steps, epochs 
 With `--heldout N`, each task also gets N workspace demos seeded by `--seed` + 1 that no cell trains on, and
 every cell trained in that run logs its denoising loss on them every checkpoint (`policy train --val`; the
 training itself is the same with or without it), kept in its summary's `extra.validation`.
+A setting with `patience` or `keep_best` (`oracle_w128_best_128`) also stops each cell on them and keeps the
+weights of its lowest held-out loss (`policy train --patience --keep-best`), so it needs `--heldout N`.
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
 under `--out`, so settings can share one `--out`. A task past its first revision names them
 with it (`build_bridge_r3_30`), so a new revision never reuses an earlier one's demos or
@@ -250,9 +252,12 @@ def apply_variant(args) -> None:
         args.policy_config.write_text(yaml.safe_dump(settings))
     if args.preset is None:
         args.preset = settings.get("preset")
+    used = yaml.safe_load(args.policy_config.read_text()) or {}
     if args.batch is None:  # the batch policy train will use, for the epoch count
-        used = yaml.safe_load(args.policy_config.read_text()) or {}
         args.batch = int(used.get("batch", 8))
+    stopping = [k for k in ("patience", "keep_best") if used.get(k)]
+    if stopping and not args.heldout:
+        raise SystemExit(f"the setting {name!r} stops on held-out demos ({', '.join(stopping)}): give --heldout N")
 
 
 def continued_run(out: Path, setting: str, task: str, cell: str) -> Path:

@@ -134,3 +134,18 @@ def test_table1s_held_out_demos_are_drawn_apart_from_its_training_demos(tmp_path
     assert not all(np.allclose(held[k], v, atol=1e-3) for k, v in drawn(3).items())  # the training demos' draw
     again: list[str] = []
     assert table1.heldout_data("build_bridge", tmp_path, args, again) == path and again == log  # not recorded twice
+
+
+def test_table1_refuses_a_setting_that_stops_on_held_out_demos_without_them(tmp_path):
+    """``oracle_w128_best_128`` (patience, keep_best) needs ``--heldout N``: refused before anything is recorded."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--out", str(tmp_path / "out"),
+                           "--tasks", "pot_food", "--cells", "30", "--variant", "oracle_w128_best_128"],
+                          capture_output=True, text=True, cwd=root, timeout=120)
+    assert done.returncode == 1 and done.stderr.strip().splitlines()[-1] == (
+        "the setting 'oracle_w128_best_128' stops on held-out demos (patience, keep_best): give --heldout N")
+    assert not (tmp_path / "out" / "data").exists() and not (tmp_path / "out" / "runs").exists()

@@ -168,3 +168,94 @@ def test_a_bad_held_out_dataset_exits_2_naming_it_and_writes_nothing(two_demos, 
     assert not (tmp_path / "run").exists() and not (tmp_path / ".run.partial").exists()
     with pytest.raises(InputError, match="scored for Diffusion Policy, not pi0"):
         train_policy(two_demos, tmp_path / "pi0", PolicyTrainConfig(preset="pi0", steps=1), validation=two_demos)
+
+
+def test_the_best_held_out_score_is_tracked_kept_and_exhausted():
+    from r2rdreamer.policy.validate import BestHeldOut
+
+    best, w = BestHeldOut(patience=2, keep=True), torch.zeros(3)
+    assert best.offer(2, 3.0, [w]) and best.step == 2
+    w += 1  # the tracker holds a copy, not the live tensor
+    assert best.offer(4, 1.0, [w]) and not best.offer(6, 1.0, [w + 5])  # a tie does not count as lower
+    assert best.weights[0].tolist() == [1.0, 1.0, 1.0] and not best.exhausted
+    assert not best.offer(8, 2.0, [w]) and best.exhausted and best.step == 4
+    again = BestHeldOut(patience=2, keep=True)
+    again.load(best.state())
+    assert again.summary() == best.summary() == {"lowest_step": 4, "lowest_loss": 1.0, "patience": 2, "kept_step": 4}
+    assert not BestHeldOut().exhausted and BestHeldOut(keep=False).summary()["kept_step"] is None
+
+
+SCRIPTED = {2: 3.0, 4: 1.0, 6: 2.0, 8: 4.0, 10: 1.5, 12: 1.0}  # held-out loss per step: lowest at 4, later ties
+
+
+def scripted(self, policy, pre, ema=None) -> float:
+    return SCRIPTED[ema.step]
+
+
+def test_patience_stops_and_keep_best_saves_the_lowest_scoring_weights(two_demos, dataset, tmp_path, monkeypatch):
+    from safetensors.torch import load_file
+
+    from r2rdreamer.policy.validate import HeldOutLoss
+
+    monkeypatch.setattr(HeldOutLoss, "__call__", scripted)
+    base = dict(save_every=2, batch=8, ema=0.99, seed=5, overrides=SMALL)
+    lines: list[str] = []
+    run = train_policy(two_demos, tmp_path / "best", PolicyTrainConfig(steps=12, patience=2, keep_best=True, **base),
+                       log=lines.append, validation=dataset)
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["steps"] == 8 and meta["validation"]["stopped_at"] == 8  # 6 and 8 did not lower step 4's
+    assert meta["validation"]["kept_step"] == 4 and meta["validation"]["lowest_loss"] == 1.0
+    assert [s for s, _ in meta["validation"]["losses"]] == [2, 4, 6, 8]
+    assert "kept the weights of step 4 (held-out loss 1.0000)" in lines
+    at4 = train_policy(two_demos, tmp_path / "at4", PolicyTrainConfig(steps=4, **base), log=lambda line: None)
+    a, b = load_file(at4 / "policy" / "model.safetensors"), load_file(run / "policy" / "model.safetensors")
+    assert all(torch.equal(a[k], b[k]) for k in a)  # the EMA weights of step 4, as a run stopped there saves
+    last = train_policy(two_demos, tmp_path / "last", PolicyTrainConfig(steps=12, patience=2, **base),
+                        log=lambda line: None, validation=dataset)
+    c = load_file(last / "policy" / "model.safetensors")
+    assert not all(torch.equal(a[k], c[k]) for k in a)  # without keep_best: step 8's own
+
+
+def test_a_resumed_training_keeps_its_lowest_held_out_weights(two_demos, dataset, tmp_path, monkeypatch):
+    from safetensors.torch import load_file
+
+    from r2rdreamer.policy.validate import HeldOutLoss
+
+    monkeypatch.setattr(HeldOutLoss, "__call__", scripted)
+    config = PolicyTrainConfig(steps=12, keep_best=True, save_every=2, batch=8, ema=0.99, seed=5,
+                               overrides=SMALL)
+    whole = train_policy(two_demos, tmp_path / "whole", config, log=lambda line: None, validation=dataset)
+
+    def kill_at_6(line: str) -> None:
+        if line.startswith("step 6:"):
+            raise Killed(line)
+
+    with pytest.raises(Killed):
+        train_policy(two_demos, tmp_path / "run", config, log=kill_at_6, validation=dataset)
+    run = train_policy(two_demos, tmp_path / "run", config, log=lambda line: None, validation=dataset)
+    a, b = load_file(whole / "policy" / "model.safetensors"), load_file(run / "policy" / "model.safetensors")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    held = json.loads((run / "run.json").read_text())["validation"]
+    assert held["stopped_at"] is None and held["kept_step"] == 4  # saved at step 6's checkpoint, kept over the kill
+
+
+def test_a_stopping_rule_without_held_out_demos_exits_2_naming_it(two_demos, tmp_path, capfd):
+    from _helpers import refused
+
+    refused(capfd, "patience: needs held-out demos", "policy", "train", two_demos, "--out", tmp_path / "run",
+            "--steps", "2", "--patience", "3")
+    refused(capfd, "keep_best: needs held-out demos", "policy", "train", two_demos, "--out", tmp_path / "run",
+            "--steps", "2", "--keep-best")
+    assert not (tmp_path / "run").exists() and not (tmp_path / ".run.partial").exists()
+    with pytest.raises(ValueError, match="patience must be an integer >= 0"):
+        PolicyTrainConfig(patience=-1)
+
+
+def test_the_stopping_rule_keys_a_checkpoint_only_when_set(tmp_path):
+    """A checkpoint written before the rule existed (no such keys) still resumes; one with it set is another training."""
+    from r2rdreamer.policy.checkpoint import training_key
+
+    plain = json.loads(training_key(tmp_path, PolicyTrainConfig()))
+    assert "patience" not in plain["config"] and "keep_best" not in plain["config"]
+    assert json.loads(training_key(tmp_path, PolicyTrainConfig(patience=4)))["config"]["patience"] == 4
+    assert training_key(tmp_path, PolicyTrainConfig(keep_best=True)) != training_key(tmp_path, PolicyTrainConfig())

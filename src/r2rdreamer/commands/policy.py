@@ -29,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--seed", type=int, default=None)
     t.add_argument("--val", type=Path, default=None, help="a LeRobot dataset of held-out demos of the same task "
                    "(Diffusion Policy): its denoising loss is logged every save_every steps (run.json's validation)")
+    t.add_argument("--patience", type=int, default=None, help="with --val: stop once this many held-out scores in a "
+                   "row have not lowered the lowest (0: the whole schedule)")
+    t.add_argument("--keep-best", action="store_true", default=None, help="with --val: save the weights that "
+                   "scored the lowest held-out loss instead of the last")
     t.set_defaults(handler=run_train)
     e = psub.add_parser("eval", help="roll a trained policy out on a sim task's 32 held-out configurations")
     e.add_argument("run", type=Path)
@@ -56,7 +60,7 @@ def run_train(args: argparse.Namespace) -> int:
     from r2rdreamer.policy.train import train_policy
 
     data = load_structured_file(args.config) if args.config else {}
-    for key in ("preset", "steps", "minutes", "seed", "pretrained", "tokenizer"):
+    for key in ("preset", "steps", "minutes", "seed", "pretrained", "tokenizer", "patience", "keep_best"):
         if getattr(args, key) is not None:
             data[key] = getattr(args, key)
     try:

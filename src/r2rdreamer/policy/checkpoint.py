@@ -25,13 +25,16 @@ from r2rdreamer.policy.config import PolicyTrainConfig
 from r2rdreamer.policy.ema import WeightAverage
 
 STATE_FILE = "state.pt"
+LATER_SETTINGS = {"patience": 0, "keep_best": False}  # their defaults
 
 
 def training_key(dataset: Path, config: PolicyTrainConfig, validation: Path | None = None) -> str:
     """What a checkpoint must match to be resumed: the dataset's path, the held-out dataset's
     when there is one, and every setting but the wall-clock budget (``minutes`` counts the
     current process only)."""
-    settings = {k: v for k, v in asdict(config).items() if k != "minutes"}
+    # settings added after checkpoints were first written count only when set, so those resume
+    settings = {k: v for k, v in asdict(config).items()
+                if k != "minutes" and not (k in LATER_SETTINGS and v == LATER_SETTINGS[k])}
     key = {"dataset": str(Path(dataset).resolve()), "config": settings}
     if validation is not None:  # absent otherwise, so checkpoints written before it was kept still resume
         key["validation"] = str(Path(validation).resolve())
@@ -52,6 +55,7 @@ class Progress:
     cuda_rng: list[torch.Tensor] | None = None
     seconds: float = 0.0  # absent from checkpoints written before it was kept: 0
     validation: list = field(default_factory=list)  # [step, held-out loss] pairs (policy train --val)
+    best: dict | None = None  # validate.BestHeldOut.state(), with --val
 
 
 def save(folder: Path, key: str, progress: Progress, model: torch.nn.Module, optimizer: torch.optim.Optimizer,

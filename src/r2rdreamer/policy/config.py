@@ -89,6 +89,11 @@ class PolicyTrainConfig:
             objects can buy a policy on the same demos. Needs datasets with simulator provenance.
         images: whether the policy sees the camera (Diffusion Policy may go without, given
             ``object_state``: a state-only policy, much cheaper to train and to roll out).
+        patience, keep_best: with held-out demos (``policy train --val``): stop once ``patience``
+            held-out scores in a row (one every ``save_every`` steps) have not lowered the lowest
+            so far (0: train the whole schedule), and save the weights (the EMA's, with ``ema``)
+            that scored the lowest instead of the last (``r2rdreamer.policy.validate.BestHeldOut``).
+            The schedule (warm-up, cosine decay) stays the one of ``steps``.
     """
 
     preset: str = "cpu"
@@ -117,6 +122,8 @@ class PolicyTrainConfig:
     encoder_frozen: bool = False
     object_state: bool = False
     images: bool = True
+    patience: int = 0
+    keep_best: bool = False
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -147,7 +154,9 @@ class PolicyTrainConfig:
             if self.encoder_weights is None and self.pretrained is None:
                 raise ValueError("encoder_frozen needs encoder_weights or pretrained: a random encoder kept fixed "
                                  "would never learn")
-        for name in ("object_state", "images"):
+        if isinstance(self.patience, bool) or not isinstance(self.patience, int) or self.patience < 0:
+            raise ValueError(f"patience must be an integer >= 0, got {self.patience!r}")
+        for name in ("object_state", "images", "keep_best"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.object_state and POLICY_TYPES[self.preset] != "diffusion":

@@ -34,7 +34,7 @@ from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
 from r2rdreamer.policy.object_state import OBJECT_STATE_KEY, WithObjectState, episode_object_states
 from r2rdreamer.policy.objects import ObjectTeacher, object_targets
-from r2rdreamer.policy.validate import HeldOutLoss
+from r2rdreamer.policy.validate import BestHeldOut, HeldOutLoss
 
 IMAGE_PREFIX = "observation.images."
 STATE_KEY = "observation.state"
@@ -105,6 +105,24 @@ def image_check(policy, pre, data, log: Callable[[str], None], episodes: int = 5
     return check
 
 
+def saved_weights(policy: torch.nn.Module, ema: WeightAverage | None) -> tuple[list[str], list[torch.Tensor]]:
+    """The state-dict names and tensors a run is saved from: the EMA's when there is one, else the
+    policy's own floating-point ones."""
+    if ema is not None:
+        return ema.names, ema.shadow
+    state = policy.state_dict()
+    names = [n for n, t in state.items() if t.is_floating_point()]
+    return names, [state[n] for n in names]
+
+
+@torch.no_grad()
+def load_weights(policy: torch.nn.Module, names: list[str], weights: list[torch.Tensor]) -> None:
+    """Copy ``weights`` into ``policy``'s state-dict entries ``names``."""
+    state = policy.state_dict()
+    for n, w in zip(names, weights):
+        state[n].copy_(w)
+
+
 def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
     """``config.lr_schedule`` over ``config.steps`` (None: constant)."""
     if config.lr_schedule == "constant":
@@ -123,7 +141,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     again with the same dataset and settings, it resumes there (``r2rdreamer.policy.checkpoint``).
     ``validation``: a LeRobot dataset of held-out demos of the same task (Diffusion Policy), whose
     denoising loss on the EMA weights is logged every ``save_every`` steps and at the end
-    (``r2rdreamer.policy.validate.HeldOutLoss``; ``run.json``'s ``validation``)."""
+    (``r2rdreamer.policy.validate.HeldOutLoss``; ``run.json``'s ``validation``), and which
+    ``config.patience`` and ``config.keep_best`` stop the training by and save the weights of."""
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -138,6 +157,9 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
     tmp = out.with_name(f".{out.name}.partial")
     if validation is not None and POLICY_TYPES[config.preset] != "diffusion":
         raise InputError(f"a held-out dataset is scored for Diffusion Policy, not {config.preset}", "--val")
+    for name in ("patience", "keep_best"):
+        if validation is None and getattr(config, name):
+            raise InputError("needs held-out demos to score (policy train --val HELDOUT)", name)
     if validation is not None and Path(validation).resolve() == dataset.resolve():
         raise InputError("is the training dataset itself; give demos the training does not hold", str(validation))
     key = checkpoint.training_key(dataset, config, validation)
@@ -193,13 +215,16 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
         log(f"resuming at step {resumed.step} from {tmp / checkpoint.STATE_FILE}")
     step, losses = (resumed.step, list(resumed.losses)) if resumed else (0, [])
     scored = list(resumed.validation) if resumed else []  # [step, held-out loss]
+    best = BestHeldOut(config.patience, config.keep_best) if held is not None else None
+    if best is not None and resumed is not None and resumed.best is not None:
+        best.load(resumed.best)
     resumed_at, before = (resumed.step, resumed.seconds) if resumed else (None, 0.0)
     t0 = time.perf_counter()
 
     def late() -> bool:
         return config.minutes is not None and time.perf_counter() - t0 > 60 * config.minutes
 
-    while step < config.steps and not late():
+    while step < config.steps and not late() and not (best is not None and best.exhausted):
         if resumed is not None:  # the interrupted epoch again, in the same order, without its done batches
             order.set_state(resumed.epoch_rng)
         epoch_rng, done = order.get_state(), resumed.batches if resumed else 0
@@ -227,9 +252,12 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
             stop = step >= config.steps or late()
             if held is not None and (step % config.save_every == 0 or stop):
                 scored.append([step, held(policy, pre, ema)])
+                best.offer(step, scored[-1][1], saved_weights(policy, ema)[1])
+                stop = stop or best.exhausted
             if step % config.save_every == 0 and not stop:
                 progress = checkpoint.Progress(step, done, epoch_rng, losses, **checkpoint.rng_now(device),
-                                               seconds=before + time.perf_counter() - t0, validation=scored)
+                                               seconds=before + time.perf_counter() - t0, validation=scored,
+                                               best=best.state() if best is not None else None)
                 checkpoint.save(tmp, key, progress, trained, opt, schedule, ema)
             if step % config.save_every == 0 or stop:
                 extra = f", object loss {np.mean(teacher.losses[-config.save_every:]):.4f}" if teacher else ""
@@ -241,6 +269,9 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
         teacher.close()
     if ema is not None:  # the averaged weights are the policy
         ema.copy_to(policy)
+    if best is not None and best.weights is not None:  # keep_best: the weights of the lowest held-out loss
+        load_weights(policy, saved_weights(policy, ema)[0], best.weights)
+        log(f"kept the weights of step {best.step} (held-out loss {best.loss:.4f})")
     policy.save_pretrained(tmp / "policy")
     pre.save_pretrained(tmp / "policy")
     post.save_pretrained(tmp / "policy")
@@ -264,7 +295,9 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "source_configuration": {k: v.tolist() for k, v in start.poses.items()} if start else None,  # eval --at-source
            "images": config.images, "object_state": states.summary() if states is not None else None,
            "image_encoder": encoder, "object_loss": teacher.summary() if teacher else None,
-           "validation": {**held.summary(), "losses": scored} if held is not None else None, "config": asdict(config)}
+           "validation": {**held.summary(), "losses": scored, **best.summary(),
+                          "stopped_at": step if best.exhausted else None} if held is not None else None,
+           "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
     loss_plot(losses, tmp / "loss.png", held_out=scored if held is not None else None)

@@ -196,3 +196,43 @@ class HeldOutLoss:
 
     def summary(self) -> dict:
         return {"dataset": self.root, "episodes": self.episodes, "frames": self.frames, "seed": self.seed}
+
+
+class BestHeldOut:
+    """The lowest held-out loss of a training so far (``PolicyTrainConfig.patience`` and
+    ``keep_best``): the step that scored it, how many scores since have not lowered it, and, with
+    ``keep``, a copy of the weights that scored it (the tensors the run is saved from: the EMA's,
+    or the model's own floating-point ones)."""
+
+    def __init__(self, patience: int = 0, keep: bool = False) -> None:
+        self.patience, self.keep = patience, keep
+        self.step: int | None = None
+        self.loss, self.since = float("inf"), 0
+        self.weights: list[torch.Tensor] | None = None
+
+    def offer(self, step: int, loss: float, weights: list[torch.Tensor]) -> bool:
+        """Count the score at ``step``; returns whether it is the lowest so far (a tie is not)."""
+        if loss < self.loss:
+            self.step, self.loss, self.since = step, loss, 0
+            if self.keep:
+                self.weights = [w.detach().clone() for w in weights]
+            return True
+        self.since += 1
+        return False
+
+    @property
+    def exhausted(self) -> bool:
+        """Whether ``patience`` scores in a row have not lowered the lowest (never with 0)."""
+        return self.patience > 0 and self.since >= self.patience
+
+    def state(self) -> dict:
+        """What a checkpoint keeps of it (``load`` takes it back)."""
+        return {"step": self.step, "loss": self.loss, "since": self.since, "weights": self.weights}
+
+    def load(self, state: dict) -> None:
+        self.step, self.loss, self.since, self.weights = state["step"], state["loss"], state["since"], state["weights"]
+
+    def summary(self) -> dict:
+        return {"lowest_step": self.step, "lowest_loss": self.loss if self.step is not None else None,
+                "patience": self.patience, "kept_step": self.step if self.keep else None}
+
