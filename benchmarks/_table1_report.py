@@ -101,6 +101,12 @@ def budget_line(s) -> str:
     total, kept as ``training_process_seconds``), and a warm restart (``continue``) names the run
     it started from and that run's budget."""
     text = f"{s.steps} steps = {s.epochs:.1f} epochs"
+    held = s.extra.get("validation") or {}
+    if held.get("stopped_at"):
+        n = held["patience"]
+        text += f" (stopped on its held-out loss, {n} check{'s' if n != 1 else ''} after its lowest)"
+    if held.get("kept_step") is not None:
+        text += f", the weights of step {held['kept_step']} kept (held-out loss {held['lowest_loss']:.4f})"
     before = s.extra.get("continued_from")
     if before:
         text += f" after {before['steps']} steps = {before['epochs']:.1f} epochs of {before['run']}"

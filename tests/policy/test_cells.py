@@ -149,3 +149,19 @@ def test_table1_refuses_a_setting_that_stops_on_held_out_demos_without_them(tmp_
     assert done.returncode == 1 and done.stderr.strip().splitlines()[-1] == (
         "the setting 'oracle_w128_best_128' stops on held-out demos (patience, keep_best): give --heldout N")
     assert not (tmp_path / "out" / "data").exists() and not (tmp_path / "out" / "runs").exists()
+
+
+def test_a_cell_stopped_on_its_held_out_loss_says_so_and_which_weights_it_kept(monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from _table1_report import budget_line
+
+    held = {"losses": [[500, 0.2], [1000, 0.1], [1500, 0.3]], "lowest_step": 1000, "lowest_loss": 0.1, "patience": 1,
+            "kept_step": 1000, "stopped_at": 1500}
+    line = budget_line(_summary(extra={"validation": held}))
+    assert line.startswith("6000 steps = 12.5 epochs (stopped on its held-out loss, 1 check after its lowest), "
+                           "the weights of step 1000 kept (held-out loss 0.1000)")
+    assert budget_line(_summary(extra={"validation": {**held, "stopped_at": None, "kept_step": None}})).startswith(
+        "6000 steps = 12.5 epochs, 3600 s")  # a logged held-out loss alone changes nothing
+    assert budget_line(_summary()).startswith("6000 steps = 12.5 epochs, 3600 s")
