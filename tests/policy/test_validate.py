@@ -139,19 +139,27 @@ def test_the_held_out_loss_is_logged_on_the_saved_weights_and_changes_no_trainin
     assert HeldOutLoss(policy, saved, dataset, seed=5)(policy, pre) == pytest.approx(held["losses"][-1][1], rel=1e-5)
 
 
-def test_a_resumed_training_keeps_its_held_out_history(two_demos, dataset, tmp_path):
-    config = PolicyTrainConfig(steps=4, save_every=2, batch=8, seed=5, overrides=SMALL)
+def killed_and_resumed(two_demos, dataset, tmp_path, config, at: int) -> tuple[Path, Path]:
+    """An uninterrupted run with ``--val`` and one killed at its step-``at`` log line, then run
+    again (resumed from that step's checkpoint); first checks that resuming without ``--val`` is
+    refused."""
     whole = train_policy(two_demos, tmp_path / "whole", config, log=lambda line: None, validation=dataset)
 
-    def kill_at_2(line: str) -> None:
-        if line.startswith("step 2:"):
+    def kill(line: str) -> None:
+        if line.startswith(f"step {at}:"):
             raise Killed(line)
 
     with pytest.raises(Killed):
-        train_policy(two_demos, tmp_path / "run", config, log=kill_at_2, validation=dataset)
-    with pytest.raises(InputError, match="checkpoint of another training"):  # resumed without it: another training
+        train_policy(two_demos, tmp_path / "run", config, log=kill, validation=dataset)
+    refusal = "needs held-out demos" if config.patience or config.keep_best else "checkpoint of another training"
+    with pytest.raises(InputError, match=refusal):  # resumed without it: another training (or a rule without data)
         train_policy(two_demos, tmp_path / "run", config, log=lambda line: None)
-    run = train_policy(two_demos, tmp_path / "run", config, log=lambda line: None, validation=dataset)
+    return whole, train_policy(two_demos, tmp_path / "run", config, log=lambda line: None, validation=dataset)
+
+
+def test_a_resumed_training_keeps_its_held_out_history(two_demos, dataset, tmp_path):
+    config = PolicyTrainConfig(steps=4, save_every=2, batch=8, seed=5, overrides=SMALL)
+    whole, run = killed_and_resumed(two_demos, dataset, tmp_path, config, at=2)
     assert (json.loads((run / "run.json").read_text())["validation"]["losses"]
             == json.loads((whole / "run.json").read_text())["validation"]["losses"])
 
@@ -224,15 +232,7 @@ def test_a_resumed_training_keeps_its_lowest_held_out_weights(two_demos, dataset
     monkeypatch.setattr(HeldOutLoss, "__call__", scripted)
     config = PolicyTrainConfig(steps=12, keep_best=True, save_every=2, batch=8, ema=0.99, seed=5,
                                overrides=SMALL)
-    whole = train_policy(two_demos, tmp_path / "whole", config, log=lambda line: None, validation=dataset)
-
-    def kill_at_6(line: str) -> None:
-        if line.startswith("step 6:"):
-            raise Killed(line)
-
-    with pytest.raises(Killed):
-        train_policy(two_demos, tmp_path / "run", config, log=kill_at_6, validation=dataset)
-    run = train_policy(two_demos, tmp_path / "run", config, log=lambda line: None, validation=dataset)
+    whole, run = killed_and_resumed(two_demos, dataset, tmp_path, config, at=6)
     a, b = load_file(whole / "policy" / "model.safetensors"), load_file(run / "policy" / "model.safetensors")
     assert all(torch.equal(a[k], b[k]) for k in a)
     held = json.loads((run / "run.json").read_text())["validation"]
