@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from r2rdreamer.core.errors import InputError
+
 PROBE = Path(__file__).with_name("localisation_probe.py")
 KEYS = ("train", "steps", "batch", "seed", "threads")
 OPTIONAL = {"arm": "home"}  # optional keys of the block and their defaults (the probe's --arm)
@@ -44,7 +46,7 @@ def probe_command(task: str, size: str, block: dict, settings: dict, path: Path)
     """The probe's command line that trains and saves the encoder ``path`` for a policy of ``settings``."""
     missing = [k for k in KEYS if k not in block]
     if missing or set(block) - set(KEYS) - set(OPTIONAL):
-        raise SystemExit(f"encoder_pretrain needs exactly {', '.join(KEYS)} (and may have {', '.join(OPTIONAL)}); "
+        raise InputError(f"encoder_pretrain needs exactly {', '.join(KEYS)} (and may have {', '.join(OPTIONAL)}); "
                          f"got {sorted(block)}")
     cmd = [sys.executable, str(PROBE), "--task", task, "--sizes", size, "--order-look-alikes",
            *[a for k in _given(block) for a in (f"--{k}", str(block[k]))],
@@ -55,7 +57,7 @@ def probe_command(task: str, size: str, block: dict, settings: dict, path: Path)
         h, w = settings["image_resize"]
         cmd += ["--resize", f"{w}x{h}"]
     if settings.get("image_crop") is not None:
-        raise SystemExit("encoder_pretrain does not take a setting with image_crop (the probe sees whole frames)")
+        raise InputError("encoder_pretrain does not take a setting with image_crop (the probe sees whole frames)")
     return cmd
 
 

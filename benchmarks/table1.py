@@ -69,6 +69,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from r2rdreamer.core.errors import InputError
+
 from _pretrain import pretrain_figures, with_pretrained_encoder
 from _table1_report import CELLS, L1_TRIALS, across_settings, details, ladder, plot, preset_rows, table
 
@@ -123,7 +125,7 @@ def recorded(log: list[str], path: Path, task: str, *args: str) -> Path:
     if path.exists():
         have, now = dataset_revision(path), make_task(task).revision
         if have != now:
-            raise SystemExit(f"{path}: recorded under {task} revision {have} (a recording that names none reads as "
+            raise InputError(f"{path}: recorded under {task} revision {have} (a recording that names none reads as "
                              f"1), the task is at revision {now}; remove it or use another --out")
     return made(log, path, *args)
 
@@ -234,7 +236,7 @@ def apply_variant(args) -> None:
     from policy_presets import VARIANTS
 
     if args.variant not in VARIANTS:
-        raise SystemExit(f"unknown variant {args.variant!r} ({', '.join(VARIANTS)})")
+        raise InputError(f"unknown variant {args.variant!r} ({', '.join(VARIANTS)})")
     settings = dict(VARIANTS[args.variant])
     size, steps = settings.pop("size", "96x96"), settings.pop("steps", 3000)
     args.window = settings.pop("window", None)  # image_crop per task: task_config()
@@ -257,7 +259,7 @@ def apply_variant(args) -> None:
         args.batch = int(used.get("batch", 8))
     stopping = [k for k in ("patience", "keep_best") if used.get(k)]
     if stopping and not args.heldout:
-        raise SystemExit(f"the setting {name!r} stops on held-out demos ({', '.join(stopping)}): give --heldout N")
+        raise InputError(f"the setting {name!r} stops on held-out demos ({', '.join(stopping)}): give --heldout N")
 
 
 def continued_run(out: Path, setting: str, task: str, cell: str) -> Path:
@@ -267,7 +269,7 @@ def continued_run(out: Path, setting: str, task: str, cell: str) -> Path:
 
     run = out / "runs" / setting / f"{revision_tag(task)}_{cell}"
     if not (run / "run.json").is_file():
-        raise SystemExit(f"{run}: no finished run of the setting {setting!r} to continue from; run that cell first")
+        raise InputError(f"{run}: no finished run of the setting {setting!r} to continue from; run that cell first")
     return run
 
 
@@ -408,16 +410,16 @@ def main() -> None:
     tasks, wanted = args.tasks.split(","), args.cells.split(",")
     for c in wanted:
         if c not in CELLS:
-            raise SystemExit(f"unknown cell {c!r} ({', '.join(CELLS)})")
+            raise InputError(f"unknown cell {c!r} ({', '.join(CELLS)})")
         if c == "1+aug-wan" and args.wan_checkpoint is None:
-            raise SystemExit("the 1+aug-wan cell needs --wan-checkpoint")
+            raise InputError("the 1+aug-wan cell needs --wan-checkpoint")
     found = read_cells(args.cells_dir)
     done, stale = current_cells(found, lambda task: make_task(task).revision, args.setting)
     for line in stale:
         print(line, flush=True)
     for key in [] if args.table_only else [(t, c) for t in tasks for c in wanted]:
         if key in found and found[key].extra.get("setting") != args.setting:
-            raise SystemExit(f"{args.cells_dir / ('_'.join(key) + '.json')}: trained with another policy setting "
+            raise InputError(f"{args.cells_dir / ('_'.join(key) + '.json')}: trained with another policy setting "
                              f"({found[key].extra.get('setting')!r}); give another --cells-dir")
     for task in [] if args.table_only else tasks:
         for cell in wanted:
@@ -448,10 +450,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from r2rdreamer.core.errors import InputError
-
     try:
         main()
-    except InputError as e:  # a summary that cannot be read or moved: one line, nothing changed
+    except InputError as e:  # bad arguments, or a summary that cannot be read or moved: one line, nothing changed
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -137,7 +137,8 @@ def test_table1s_held_out_demos_are_drawn_apart_from_its_training_demos(tmp_path
 
 
 def test_table1_refuses_a_setting_that_stops_on_held_out_demos_without_them(tmp_path):
-    """``oracle_w128_best_128`` (patience, keep_best) needs ``--heldout N``: refused before anything is recorded."""
+    """``oracle_w128_best_128`` (patience, keep_best) needs ``--heldout N``: exit 2, one line, before anything is
+    recorded; an unknown variant or cell is refused the same way."""
     import subprocess
     import sys
     from pathlib import Path
@@ -146,9 +147,14 @@ def test_table1_refuses_a_setting_that_stops_on_held_out_demos_without_them(tmp_
     done = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--out", str(tmp_path / "out"),
                            "--tasks", "pot_food", "--cells", "30", "--variant", "oracle_w128_best_128"],
                           capture_output=True, text=True, cwd=root, timeout=120)
-    assert done.returncode == 1 and done.stderr.strip().splitlines()[-1] == (
-        "the setting 'oracle_w128_best_128' stops on held-out demos (patience, keep_best): give --heldout N")
+    assert done.returncode == 2 and done.stderr.strip().splitlines() == [
+        "error: the setting 'oracle_w128_best_128' stops on held-out demos (patience, keep_best): give --heldout N"]
     assert not (tmp_path / "out" / "data").exists() and not (tmp_path / "out" / "runs").exists()
+    for flag, says in (("--variant", "unknown variant 'nope'"), ("--cells", "unknown cell 'nope'")):
+        done = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--out", str(tmp_path / "out"),
+                               "--tasks", "pot_food", flag, "nope"], capture_output=True, text=True, cwd=root, timeout=120)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"error: {says}"), done.stderr
 
 
 def test_a_cell_stopped_on_its_held_out_loss_says_so_and_which_weights_it_kept(monkeypatch):
