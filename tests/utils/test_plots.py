@@ -45,3 +45,8 @@ def test_loss_plot_writes_a_png_for_any_length(tmp_path):
     for n in (0, 1, 3, 500):
         loss_plot(list(np.linspace(1.0, 0.01, n)), tmp_path / f"{n}.png")
         assert cv2.imread(str(tmp_path / f"{n}.png")) is not None
+    held = [(100, 0.5), (300, 0.2), (500, 0.3)]
+    loss_plot(list(np.linspace(1.0, 0.01, 500)), tmp_path / "plain.png", held_out=held)
+    loss_plot(list(np.linspace(1.0, 0.01, 500)), tmp_path / "kept.png", held_out=held, kept=300)
+    plain, kept = cv2.imread(str(tmp_path / "plain.png")), cv2.imread(str(tmp_path / "kept.png"))
+    assert plain.shape == kept.shape and (plain != kept).any()  # the kept step's line is drawn

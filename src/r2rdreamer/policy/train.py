@@ -300,7 +300,8 @@ def train_policy(dataset: Path, out: Path, config: PolicyTrainConfig, log: Calla
            "config": asdict(config)}
     (tmp / "run.json").write_text(json.dumps(run, indent=1, default=list))
     (tmp / "log.jsonl").write_text("".join(json.dumps({"step": i + 1, "loss": v}) + "\n" for i, v in enumerate(losses)))
-    loss_plot(losses, tmp / "loss.png", held_out=scored if held is not None else None)
+    loss_plot(losses, tmp / "loss.png", held_out=scored if held is not None else None,
+              kept=best.step if best is not None and best.weights is not None else None)
     shutil.rmtree(tmp / FRAMES_DIR)
     (tmp / checkpoint.STATE_FILE).unlink(missing_ok=True)
     tmp.rename(out)

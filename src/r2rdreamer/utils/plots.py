@@ -36,10 +36,11 @@ def _save(fig, path: Path) -> None:
 
 
 def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4, 3.6),
-              held_out: list[tuple[int, float]] | None = None) -> None:
+              held_out: list[tuple[int, float]] | None = None, kept: int | None = None) -> None:
     """The training loss against the step (log scale): every step in grey, the running mean
     over about 2 % of the steps in blue, and ``held_out`` ``(step, loss)`` points, when given,
-    joined in orange."""
+    joined in orange; ``kept``: the step whose weights the run saved (``policy train
+    --keep-best``), a dashed line."""
     fig, ax = _figure(size)
     y = np.maximum(np.asarray(losses, np.float64), 1e-8)
     if len(y):
@@ -53,6 +54,8 @@ def loss_plot(losses: list[float], path: Path, size: tuple[float, float] = (6.4,
             at, value = zip(*held_out)
             ax.plot(at, np.maximum(value, 1e-8), "o-", color=COLORS[4], markersize=3, linewidth=1.2,
                     label="held-out demos")
+        if kept is not None:
+            ax.axvline(kept, color=COLORS[4], linestyle="--", linewidth=1.0, label=f"weights kept (step {kept})")
         ax.set_yscale("log")
         ax.legend(loc="upper right", fontsize=8)
         ax.set_title(f"{len(y)} steps, last mean {y[-k:].mean():.4g}", fontsize=9)
