@@ -19,6 +19,22 @@ def ema_decay(step: int, max_decay: float, power: float = POWER) -> float:
     return min(max_decay, max(0.0, 1.0 - (1.0 + step) ** -power))
 
 
+def float_weights(model: torch.nn.Module) -> tuple[list[str], list[torch.Tensor]]:
+    """The names and live tensors of ``model``'s floating-point parameters and buffers (its state
+    dict's), the weights an average or a kept copy is made of."""
+    state = model.state_dict()
+    names = [n for n, t in state.items() if t.is_floating_point()]
+    return names, [state[n] for n in names]
+
+
+@torch.no_grad()
+def load_weights(model: torch.nn.Module, names: list[str], weights: list[torch.Tensor]) -> None:
+    """Copy ``weights`` into ``model``'s state-dict entries ``names``, in place."""
+    state = model.state_dict()
+    for n, w in zip(names, weights):
+        state[n].copy_(w)
+
+
 class WeightAverage:
     """The running average of ``model``'s floating-point parameters and buffers."""
 
@@ -26,9 +42,8 @@ class WeightAverage:
         if not 0.0 < max_decay < 1.0:
             raise ValueError(f"max_decay must be in (0, 1), got {max_decay}")
         self.max_decay = max_decay
-        self.names = [n for n, t in model.state_dict().items() if t.is_floating_point()]
-        state = model.state_dict()
-        self.shadow = [state[n].detach().clone() for n in self.names]
+        self.names, current = float_weights(model)
+        self.shadow = [t.detach().clone() for t in current]
         self.step = 0
 
     @torch.no_grad()
@@ -42,22 +57,16 @@ class WeightAverage:
         torch._foreach_add_(self.shadow, current, alpha=1.0 - d)
         return d
 
-    @torch.no_grad()
     def copy_to(self, model: torch.nn.Module) -> None:
         """Load the averaged weights into ``model``."""
-        state = model.state_dict()
-        for n, s in zip(self.names, self.shadow):
-            state[n].copy_(s)
+        load_weights(model, self.names, self.shadow)
 
     @contextmanager
     def applied(self, model: torch.nn.Module) -> Iterator[torch.nn.Module]:
         """``model`` with the averaged weights for the block, its own weights back after it."""
-        state = model.state_dict()
-        own = [state[n].detach().clone() for n in self.names]
+        own = [t.detach().clone() for t in float_weights(model)[1]]
         self.copy_to(model)
         try:
             yield model
         finally:
-            with torch.no_grad():
-                for n, t in zip(self.names, own):
-                    state[n].copy_(t)
+            load_weights(model, self.names, own)

@@ -29,7 +29,7 @@ from r2rdreamer.utils.plots import loss_plot
 from r2rdreamer.policy import checkpoint
 from r2rdreamer.policy.actions import PolicyActions, ReencodedDataset, floor_spread, read_actions
 from r2rdreamer.policy.config import POLICY_TYPES, PolicyTrainConfig
-from r2rdreamer.policy.ema import WeightAverage
+from r2rdreamer.policy.ema import WeightAverage, float_weights, load_weights
 from r2rdreamer.policy.frames import FrameCache
 from r2rdreamer.policy.models import build_policy, delta_timestamps
 from r2rdreamer.policy.object_state import OBJECT_STATE_KEY, WithObjectState, episode_object_states
@@ -108,19 +108,7 @@ def image_check(policy, pre, data, log: Callable[[str], None], episodes: int = 5
 def saved_weights(policy: torch.nn.Module, ema: WeightAverage | None) -> tuple[list[str], list[torch.Tensor]]:
     """The state-dict names and tensors a run is saved from: the EMA's when there is one, else the
     policy's own floating-point ones."""
-    if ema is not None:
-        return ema.names, ema.shadow
-    state = policy.state_dict()
-    names = [n for n, t in state.items() if t.is_floating_point()]
-    return names, [state[n] for n in names]
-
-
-@torch.no_grad()
-def load_weights(policy: torch.nn.Module, names: list[str], weights: list[torch.Tensor]) -> None:
-    """Copy ``weights`` into ``policy``'s state-dict entries ``names``."""
-    state = policy.state_dict()
-    for n, w in zip(names, weights):
-        state[n].copy_(w)
+    return (ema.names, ema.shadow) if ema is not None else float_weights(policy)
 
 
 def lr_schedule(opt: torch.optim.Optimizer, config: PolicyTrainConfig):
