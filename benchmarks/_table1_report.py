@@ -178,28 +178,39 @@ def across_settings(root: Path, protocol: str, tasks: list[str], revision, diagn
     100), per task: the root of ``root`` is the ``protocol`` setting, each sub-folder another one
     (``superseded`` and cells of an older task revision are left out). Settings in ``diagnostic``
     read the objects' exact poses instead of images: they bound what locating the objects buys and
-    do not count for L2. Ends with L2's best image-setting figure per task."""
+    do not count for L2. Ends with L2's best image-setting figure per task and, where an image
+    setting has 100-demo cells, the same figure from 100 demos: a rung above the issue's 30, named
+    as such and never read as L2."""
     from r2rdreamer.policy.cells import current_cells, read_cells
 
     folders = [(protocol, root)] + sorted((p.name, p) for p in root.iterdir() if p.is_dir() and p.name != "superseded")
     rows: dict[str, list[tuple[int, str]]] = {t: [] for t in tasks}
-    best: dict[str, tuple[int, int]] = {}  # the most successes of an image setting's 30-demo cell
-    tried: dict[str, int] = {}
+    best: dict[str, dict[str, tuple[int, int]]] = {"30": {}, "100": {}}  # per demo count, an image setting's best
+    tried: dict[str, dict[str, int]] = {"30": {}, "100": {}}
     for name, folder in folders:
         done, _ = current_cells(read_cells(folder), revision, name)
         for (task, cell), s in sorted(done.items()):
             if task not in rows or cell not in ("1", "1+aug", "30", "100"):
                 continue
             rows[task].append((CELLS.index(cell), f"{cell} {s.successes}/{s.trials} {name}{'*' * (name in diagnostic)}"))
-            if cell == "30" and name not in diagnostic:
-                tried[task] = tried.get(task, 0) + 1
-                best[task] = max(best.get(task, (-1, 0)), (s.successes, s.trials))
+            if cell in best and name not in diagnostic:
+                tried[cell][task] = tried[cell].get(task, 0) + 1
+                best[cell][task] = max(best[cell].get(task, (-1, 0)), (s.successes, s.trials))
     lines = ["Committed cells in every setting (held-out full success; * reads the objects' exact poses, no "
              "images: a diagnostic):"]
     lines += [f"  {t}: " + ("; ".join(r for _, r in sorted(rows[t])) or "none") for t in tasks]
-    l2 = [f"{t} {best[t][0]}/{best[t][1]} at best of {tried[t]} setting(s)" if t in best else f"{t} not run"
-          for t in tasks]
-    met = sum(1 for wins, trials in best.values() if wins >= L2_TARGET * trials)
-    lines.append(f"L2 in any image setting, the best 30-demo cell (target >= {L2_TARGET:.0%} on three of four "
-                 f"tasks): " + ", ".join(l2) + f": {'met' if met >= 3 else 'not met'} ({met} of {len(tasks)})")
+    lines.append(rung_line("L2 in any image setting, the best 30-demo cell", best["30"], tried["30"], tasks))
+    if best["100"]:
+        lines.append(rung_line("L2 at 100 demos (a deviation from L2's 30, not L2), the best 100-demo image cell",
+                               best["100"], tried["100"], tasks))
     return "\n".join(lines)
+
+
+def rung_line(title: str, best: dict[str, tuple[int, int]], tried: dict[str, int], tasks: list[str]) -> str:
+    """One rung's figure per task (its best cell's successes, out of how many settings tried) and
+    whether it holds: at least ``L2_TARGET`` of the trials on three of the four tasks."""
+    per_task = [f"{t} {best[t][0]}/{best[t][1]} at best of {tried[t]} setting(s)" if t in best else f"{t} not run"
+                for t in tasks]
+    met = sum(1 for wins, trials in best.values() if wins >= L2_TARGET * trials)
+    return (f"{title} (target >= {L2_TARGET:.0%} on three of four tasks): " + ", ".join(per_task)
+            + f": {'met' if met >= 3 else 'not met'} ({met} of {len(tasks)})")

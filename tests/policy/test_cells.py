@@ -171,3 +171,34 @@ def test_a_cell_stopped_on_its_held_out_loss_says_so_and_which_weights_it_kept(m
     assert budget_line(_summary(extra={"validation": {**held, "stopped_at": None, "kept_step": None}})).startswith(
         "6000 steps = 12.5 epochs, 3600 s")  # a logged held-out loss alone changes nothing
     assert budget_line(_summary()).startswith("6000 steps = 12.5 epochs, 3600 s")
+
+
+def test_the_100_demo_rung_is_its_own_line_and_never_counts_as_l2(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from _table1_report import across_settings
+
+    def cell(task, cell, wins, setting):
+        report = {"device": "cpu", "per_trial": [{"index": i, "success": i < wins, "reason": "r", "steps": 1}
+                                                 for i in range(32)]}
+        return CellSummary.from_eval(task, cell, report, {"steps": 1, "epochs": 1.0, "final_loss": 0.1},
+                                     seconds=1.0, train_seconds=1.0, commands=("c",), seeds={"policy": 0},
+                                     finished="2026-12-24 07:00", extra={"setting": setting})
+
+    tasks = ["pot_food", "build_bridge", "hang_cup", "cover_object"]
+    for task, c, wins, setting in [("pot_food", "30", 6, "img"), ("pot_food", "100", 20, "img"),
+                                   ("build_bridge", "100", 17, "img"), ("hang_cup", "100", 30, "oracle"),
+                                   ("cover_object", "30", 23, "img")]:
+        cell(task, c, wins, setting).write(tmp_path / setting / f"{task}_{c}.json")
+    text = across_settings(tmp_path, "protocol", tasks, lambda t: 1, {"oracle"})
+    l2 = next(line for line in text.splitlines() if line.startswith("L2 in any image setting"))
+    assert l2.endswith("pot_food 6/32 at best of 1 setting(s), build_bridge not run, hang_cup not run, "
+                       "cover_object 23/32 at best of 1 setting(s): not met (1 of 4)")  # the 100-demo cells stay out
+    rung = next(line for line in text.splitlines() if line.startswith("L2 at 100 demos"))
+    assert "a deviation" in rung and rung.endswith(
+        "pot_food 20/32 at best of 1 setting(s), build_bridge 17/32 at best of 1 setting(s), hang_cup not run, "
+        "cover_object not run: not met (2 of 4)")  # the exact-pose 30/32 is a diagnostic, not an image cell
+    (tmp_path / "img" / "pot_food_100.json").unlink()
+    (tmp_path / "img" / "build_bridge_100.json").unlink()
+    assert "L2 at 100 demos" not in across_settings(tmp_path, "protocol", tasks, lambda t: 1, {"oracle"})
