@@ -14,7 +14,9 @@ for these cells:
   (`sim record --placement workspace`), as a person collecting demos spreads the objects;
   their draws never repeat an evaluation configuration;
 - `100` (only when asked for): 100 workspace demos, whose first 30 are the `30` cell's, for
-  diagnostics of how many demos a setting needs (not one of the paper's cells).
+  diagnostics of how many demos a setting needs (not one of the paper's cells). The report's
+  last lines name, per task, the best image setting's `30` cell (L2) and, where there are any,
+  its best `100` cell: "L2 at 100 demos", a rung above the issue's 30, never counted as L2.
 
 Training budget, one rule for every cell: `max(--steps, ceil(--min-epochs x frames / batch))`
 steps, so no dataset is starved; each cell reports its epochs and final loss. The headline is
