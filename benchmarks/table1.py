@@ -54,7 +54,7 @@ policies, and an existing recording of another revision is refused.
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
         [--eval-workers 1] [--eval-batch 8] [--policy-config P.yaml] [--preset cpu] [--heldout 16]
-        [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--table-only]
+        [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--plots DIR] [--table-only]
 """
 
 from __future__ import annotations
@@ -407,6 +407,8 @@ def main() -> None:
                          "log each new cell's denoising loss on them (policy train --val; a cell resumes only with "
                          "the same --heldout); 0: none")
     ap.add_argument("--table-only", action="store_true", help="rebuild the table and plots from the summaries")
+    ap.add_argument("--plots", type=Path, default=None,
+                    help="where the per-task success plots go (TASK_success.png; default: --out)")
     args = ap.parse_args()
     apply_variant(args)
     tasks, wanted = args.tasks.split(","), args.cells.split(",")
@@ -442,7 +444,7 @@ def main() -> None:
     print("\nPer cell:\n" + details(done, all_tasks))
     for task in all_tasks:
         if any(t == task for t, _ in done):
-            plot(done, task, args.out / f"{task}_success.png")
+            plot(done, task, (args.plots or args.out) / f"{task}_success.png")
     here = args.cells_dir.resolve()
     if CELLS_DIR.is_dir() and CELLS_DIR.resolve() in (here, *here.parents):  # the committed cells: all settings
         from policy_presets import VARIANTS

@@ -202,3 +202,26 @@ def test_the_100_demo_rung_is_its_own_line_and_never_counts_as_l2(tmp_path, monk
     (tmp_path / "img" / "pot_food_100.json").unlink()
     (tmp_path / "img" / "build_bridge_100.json").unlink()
     assert "L2 at 100 demos" not in across_settings(tmp_path, "protocol", tasks, lambda t: 1, {"oracle"})
+
+
+def test_table1_rebuilds_the_plots_from_the_summaries_into_their_own_folder(tmp_path):
+    """--table-only --plots DIR: one success plot per task with a current cell goes to DIR,
+    nothing else does, and nothing is recorded or trained under --out."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from r2rdreamer.sim.tasks import make_task
+
+    root = Path(__file__).resolve().parents[2]
+    cells = tmp_path / "cells"
+    _summary(extra={"task_revision": make_task("pot_food").revision, "setting": "long64"}).write(
+        cells / "pot_food_1+aug.json")
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--out", str(tmp_path / "out"),
+                           "--cells-dir", str(cells), "--plots", str(tmp_path / "plots"), "--table-only"],
+                          capture_output=True, text=True, cwd=root, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "| 1 source + R2RDreamer (classical) | 50.0% (1/2;" in done.stdout
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["pot_food_success.png"]
+    assert (tmp_path / "plots" / "pot_food_success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not (tmp_path / "out" / "runs").exists() and not (tmp_path / "out" / "data").exists()
