@@ -21,7 +21,11 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 import time
+
+from r2rdreamer.commands.options import parse_size
+from r2rdreamer.core.errors import InputError
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -43,8 +47,6 @@ def measure(preset: str, width: int, height: int, frames: int, batch: int, repea
 
     cm = build(preset, seed=0)
     model, spatial = cm.model, cm.codec.spatial
-    if width % (2 * spatial) or height % (2 * spatial):
-        raise SystemExit(f"error: --sizes {width}x{height}: needs multiples of {2 * spatial} px for {preset}")
     g = torch.Generator().manual_seed(0)
     shape = (model.latent_channels, frames, height // spatial, width // spatial)
 
@@ -74,7 +76,7 @@ def measure(preset: str, width: int, height: int, frames: int, batch: int, repea
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--preset", default="small-cpu")
+    ap.add_argument("--preset", default="small-cpu", choices=["small-cpu"], help="a pixel-codec preset")
     ap.add_argument("--sizes", default="64x48,128x128", help="WxH clip sizes; the first is the reference")
     ap.add_argument("--frames", type=int, default=17, help="frames per clip (a sampling chunk)")
     ap.add_argument("--sample-steps", type=int, default=20, help="forwards per chunk (SamplerConfig.steps)")
@@ -87,8 +89,14 @@ def main() -> None:
     args = ap.parse_args()
     import torch
 
+    from r2rdreamer.completion.wan.model import PRESETS
+
     torch.set_num_threads(args.threads)
-    sizes = [tuple(int(v) for v in s.lower().split("x")) for s in args.sizes.split(",")]
+    sizes = [parse_size(s, "--sizes") for s in args.sizes.split(",")]
+    grid = 2 * PRESETS[args.preset].pixel_spatial  # the DiT's 2x2 patches of 4x4 codec cells
+    for w, h in sizes:
+        if w % grid or h % grid:
+            raise InputError(f"{w}x{h} is not a multiple of {grid} px, the {args.preset} DiT's patch", "--sizes")
     chunks = math.ceil((args.demo_frames - 1) / (args.frames - 1))
     print(f"{args.preset}, {args.frames}-frame clips, {args.threads} thread(s), median of {args.repeats}; "
           f"a demo of {args.demo_frames} frames = {chunks} chunks of {args.sample_steps} forwards")
@@ -105,4 +113,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except InputError as e:  # a bad size or preset: one line, nothing measured
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -63,3 +63,20 @@ def test_pairs_command_refuses_bad_inputs(pairs, sim_demo, tmp_path, capsys):
     assert main(["completion", "pairs", str(tmp_path / "nomask"), "--out", str(tmp_path / "p")]) == 2
     assert "needs depth and object masks" in capsys.readouterr().err
     assert not (tmp_path / "p").exists()
+
+
+def test_the_cost_benchmark_refuses_a_size_the_dit_cannot_patch_in_one_line():
+    """benchmarks/completion_cost.py: a size off the DiT's 8 px grid, or not WxH, exits 2 naming
+    --sizes, before any model is built or timed."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    for size, why in [("64x48,65x48", "65x48 is not a multiple of 8 px"), ("64x", "expected WIDTHxHEIGHT")]:
+        done = subprocess.run([sys.executable, str(root / "benchmarks" / "completion_cost.py"), "--sizes", size],
+                              capture_output=True, text=True, cwd=root, timeout=120)
+        assert done.returncode == 2, done.stderr
+        assert done.stdout == ""  # nothing measured
+        last = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+        assert len(last) == 1 and last[0].startswith("error: --sizes: ") and why in last[0]
