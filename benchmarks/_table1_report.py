@@ -18,7 +18,8 @@ L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
 
 
 def table(cells: dict, tasks: list[str]) -> str:
-    """Full task success per cell and task, and the ``1+aug`` minus ``1`` differences."""
+    """Full task success per cell and task, then the ``1+aug`` minus ``1`` differences (the headline)
+    and the ``1+aug`` minus ``15`` differences (the project's second target), where both cells are in."""
     lines = ["| data | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 1) + "|"]
     for cell in CELLS:
         if not any((t, cell) in cells for t in tasks):
@@ -32,13 +33,21 @@ def table(cells: dict, tasks: list[str]) -> str:
             lo, hi = wilson(s.successes, s.trials)
             row.append(f"{100 * s.successes / s.trials:.1f}% ({s.successes}/{s.trials}; {100 * lo:.0f}-{100 * hi:.0f}%)")
         lines.append(f"| {LABELS.get(cell, f'{cell} workspace demos')} | " + " | ".join(row) + " |")
+    diffs = [difference_line(cells, tasks, "1+aug", "1", "1 source + R2RDreamer minus 1 source"),
+             difference_line(cells, tasks, "1+aug", "15", "1 source + R2RDreamer minus 15 workspace demos")]
+    return "\n".join(lines) + "".join(f"\n\n{d}" for d in diffs if d)
+
+
+def difference_line(cells: dict, tasks: list[str], a: str, b: str, title: str) -> str:
+    """Cell ``a``'s full success minus cell ``b``'s, in points with its Newcombe 95% interval, for
+    every task where both are in; "" where none has both."""
     diffs = []
     for task in tasks:
-        a, b = cells.get((task, "1+aug")), cells.get((task, "1"))
-        if a and b:
-            d, lo, hi = newcombe(a.successes, a.trials, b.successes, b.trials)
+        x, y = cells.get((task, a)), cells.get((task, b))
+        if x and y:
+            d, lo, hi = newcombe(x.successes, x.trials, y.successes, y.trials)
             diffs.append(f"{task}: {100 * d:+.1f} points (95% CI {100 * lo:+.1f} to {100 * hi:+.1f})")
-    return "\n".join(lines) + ("\n\n1 source + R2RDreamer minus 1 source: " + "; ".join(diffs) if diffs else "")
+    return f"{title}: " + "; ".join(diffs) if diffs else ""
 
 
 def ladder(cells: dict, tasks: list[str], presets: dict | None = None) -> str:

@@ -204,6 +204,34 @@ def test_the_100_demo_rung_is_its_own_line_and_never_counts_as_l2(tmp_path, monk
     assert "L2 at 100 demos" not in across_settings(tmp_path, "protocol", tasks, lambda t: 1, {"oracle"})
 
 
+def test_the_table_gives_each_difference_only_where_both_cells_are_in(monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from _table1_report import table
+
+    def cell(task, name, wins):
+        report = {"device": "cpu", "per_trial": [{"index": i, "success": i < wins, "reason": "r", "steps": 1}
+                                                 for i in range(32)]}
+        return CellSummary.from_eval(task, name, report, {"steps": 1, "epochs": 1.0, "final_loss": 0.1},
+                                     seconds=1.0, train_seconds=1.0, commands=("c",), seeds={"policy": 0},
+                                     finished="2026-12-24 15:00")
+
+    cells = {(t, c): cell(t, c, w) for t, c, w in [("pot_food", "1", 0), ("pot_food", "1+aug", 16),
+                                                   ("hang_cup", "1", 0), ("hang_cup", "1+aug", 8),
+                                                   ("hang_cup", "15", 8)]}
+    lines = table(cells, ["pot_food", "hang_cup"]).splitlines()
+    assert "| 15 workspace demos | not run | 25.0% (8/32; 13-42%) |" in lines
+    headline = next(line for line in lines if line.startswith("1 source + R2RDreamer minus 1 source: "))
+    assert headline.startswith("1 source + R2RDreamer minus 1 source: pot_food: +50.0 points (95% CI +30.4 to +66.4); ")
+    assert "; hang_cup: +25.0 points" in headline
+    versus_15 = [line for line in lines if line.startswith("1 source + R2RDreamer minus 15 workspace demos")]
+    assert versus_15 == ["1 source + R2RDreamer minus 15 workspace demos: hang_cup: +0.0 points "
+                         "(95% CI -20.8 to +20.8)"]  # pot_food has no 15 cell: left out, not read as 0
+    del cells["hang_cup", "15"]
+    assert "minus 15" not in table(cells, ["pot_food", "hang_cup"])
+
+
 def test_table1_rebuilds_the_plots_from_the_summaries_into_their_own_folder(tmp_path):
     """--table-only --plots DIR: one success plot per task with a current cell goes to DIR,
     nothing else does, and nothing is recorded or trained under --out."""
