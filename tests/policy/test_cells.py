@@ -24,6 +24,15 @@ def _summary(**kw) -> CellSummary:
     return CellSummary.from_eval("pot_food", "1+aug", report, run, **args)
 
 
+def _cell(task: str, cell: str, wins: int, **extra) -> CellSummary:
+    """A 32-trial summary of ``cell`` on ``task`` that solves its first ``wins`` trials."""
+    report = {"device": "cpu", "per_trial": [{"index": i, "success": i < wins, "reason": "r", "steps": 1}
+                                             for i in range(32)]}
+    return CellSummary.from_eval(task, cell, report, {"steps": 1, "epochs": 1.0, "final_loss": 0.1},
+                                 seconds=1.0, train_seconds=1.0, commands=("c",), seeds={"policy": 0},
+                                 finished="2026-12-24 07:00", extra=extra)
+
+
 def test_a_cell_summary_round_trips_through_its_file(tmp_path):
     s = _summary()
     assert (s.trials, s.successes, s.epochs, s.device) == (2, 1, 12.5, "cpu")
@@ -179,18 +188,11 @@ def test_the_100_demo_rung_is_its_own_line_and_never_counts_as_l2(tmp_path, monk
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
     from _table1_report import across_settings
 
-    def cell(task, cell, wins, setting):
-        report = {"device": "cpu", "per_trial": [{"index": i, "success": i < wins, "reason": "r", "steps": 1}
-                                                 for i in range(32)]}
-        return CellSummary.from_eval(task, cell, report, {"steps": 1, "epochs": 1.0, "final_loss": 0.1},
-                                     seconds=1.0, train_seconds=1.0, commands=("c",), seeds={"policy": 0},
-                                     finished="2026-12-24 07:00", extra={"setting": setting})
-
     tasks = ["pot_food", "build_bridge", "hang_cup", "cover_object"]
     for task, c, wins, setting in [("pot_food", "30", 6, "img"), ("pot_food", "100", 20, "img"),
                                    ("build_bridge", "100", 17, "img"), ("hang_cup", "100", 30, "oracle"),
                                    ("cover_object", "30", 23, "img")]:
-        cell(task, c, wins, setting).write(tmp_path / setting / f"{task}_{c}.json")
+        _cell(task, c, wins, setting=setting).write(tmp_path / setting / f"{task}_{c}.json")
     text = across_settings(tmp_path, "protocol", tasks, lambda t: 1, {"oracle"})
     l2 = next(line for line in text.splitlines() if line.startswith("L2 in any image setting"))
     assert l2.endswith("pot_food 6/32 at best of 1 setting(s), build_bridge not run, hang_cup not run, "
@@ -210,14 +212,7 @@ def test_the_table_gives_each_difference_only_where_both_cells_are_in(monkeypatc
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
     from _table1_report import table
 
-    def cell(task, name, wins):
-        report = {"device": "cpu", "per_trial": [{"index": i, "success": i < wins, "reason": "r", "steps": 1}
-                                                 for i in range(32)]}
-        return CellSummary.from_eval(task, name, report, {"steps": 1, "epochs": 1.0, "final_loss": 0.1},
-                                     seconds=1.0, train_seconds=1.0, commands=("c",), seeds={"policy": 0},
-                                     finished="2026-12-24 15:00")
-
-    cells = {(t, c): cell(t, c, w) for t, c, w in [("pot_food", "1", 0), ("pot_food", "1+aug", 16),
+    cells = {(t, c): _cell(t, c, w) for t, c, w in [("pot_food", "1", 0), ("pot_food", "1+aug", 16),
                                                    ("hang_cup", "1", 0), ("hang_cup", "1+aug", 8),
                                                    ("hang_cup", "15", 8)]}
     lines = table(cells, ["pot_food", "hang_cup"]).splitlines()
