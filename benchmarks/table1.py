@@ -371,8 +371,19 @@ def run_cell(task: str, cell: str, root: Path, args):
                                                           if k not in ("steps", "seed", "minutes")}})
 
 
+def cells_in(args: argparse.Namespace) -> tuple[dict, dict, list[str]]:
+    """The summaries under ``--cells-dir`` now: all of them by ``(task, cell)``, those current for the
+    tasks' revisions and ``args.setting``, and one line per summary left out."""
+    from r2rdreamer.policy.cells import current_cells, read_cells
+    from r2rdreamer.sim.tasks import make_task
+
+    found = read_cells(args.cells_dir)
+    done, stale = current_cells(found, lambda task: make_task(task).revision, args.setting)
+    return found, done, stale
+
+
 def main() -> None:
-    from r2rdreamer.policy.cells import current_cells, read_cells, retire
+    from r2rdreamer.policy.cells import retire
     from r2rdreamer.sim.tasks import TASKS, make_task
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -417,8 +428,7 @@ def main() -> None:
             raise InputError(f"unknown cell {c!r} ({', '.join(CELLS)})")
         if c == "1+aug-wan" and args.wan_checkpoint is None:
             raise InputError("the 1+aug-wan cell needs --wan-checkpoint")
-    found = read_cells(args.cells_dir)
-    done, stale = current_cells(found, lambda task: make_task(task).revision, args.setting)
+    found, done, stale = cells_in(args)
     for line in stale:
         print(line, flush=True)
     for key in [] if args.table_only else [(t, c) for t in tasks for c in wanted]:
@@ -437,6 +447,8 @@ def main() -> None:
             done[task, cell] = summary
             print(f"{task} {cell}: {summary.successes}/{summary.trials} in {summary.seconds:.0f} s -> {path}",
                   flush=True)
+    if not args.table_only:  # cells another run finished meanwhile belong in the table too
+        done.update(cells_in(args)[1])
     all_tasks = list(TASKS)
     print(f"\nDiffusion Policy, full success on the held-out configurations (from {args.cells_dir}):\n")
     print(table(done, all_tasks))

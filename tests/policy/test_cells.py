@@ -248,3 +248,33 @@ def test_table1_rebuilds_the_plots_from_the_summaries_into_their_own_folder(tmp_
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["pot_food_success.png"]
     assert (tmp_path / "plots" / "pot_food_success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (tmp_path / "out" / "runs").exists() and not (tmp_path / "out" / "data").exists()
+
+
+def test_a_run_reports_the_cells_another_run_finished_meanwhile(tmp_path, monkeypatch, capsys):
+    """Two table1.py runs sharing one --cells-dir: the table a run prints at its end holds the
+    cell the other run wrote while this one trained, not only the summaries it found at its start."""
+    import sys
+    from pathlib import Path
+
+    from r2rdreamer.sim.tasks import make_task
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import table1
+
+    cells = tmp_path / "cells"
+
+    def current(task: str, cell: str, wins: int) -> CellSummary:
+        return _cell(task, cell, wins, setting="long64", task_revision=make_task(task).revision)
+
+    def run_cell(task, cell, out, args):  # this run's training; meanwhile the other run finishes its cell
+        current("hang_cup", "15", 8).write(cells / "hang_cup_15.json")
+        return current(task, cell, 16)
+
+    monkeypatch.setattr(table1, "run_cell", run_cell)
+    monkeypatch.setattr(sys, "argv", ["table1.py", "--out", str(tmp_path / "out"), "--cells-dir", str(cells),
+                                      "--tasks", "pot_food", "--cells", "1", "--plots", str(tmp_path / "plots")])
+    table1.main()
+    lines = capsys.readouterr().out.splitlines()
+    assert "| 1 source demo | 50.0% (16/32; 34-66%) | not run | not run | not run |" in lines
+    assert "| 15 workspace demos | not run | 25.0% (8/32; 13-42%) | not run | not run |" in lines
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["hang_cup_success.png", "pot_food_success.png"]
