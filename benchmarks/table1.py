@@ -447,8 +447,8 @@ def main() -> None:
             done[task, cell] = summary
             print(f"{task} {cell}: {summary.successes}/{summary.trials} in {summary.seconds:.0f} s -> {path}",
                   flush=True)
-    if not args.table_only:  # cells another run finished meanwhile belong in the table too
-        done.update(cells_in(args)[1])
+    if not args.table_only:  # the folder again, with any cell another run finished meanwhile
+        done = cells_in(args)[1]
     all_tasks = list(TASKS)
     print(f"\nDiffusion Policy, full success on the held-out configurations (from {args.cells_dir}):\n")
     print(table(done, all_tasks))
