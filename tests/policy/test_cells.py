@@ -278,3 +278,29 @@ def test_a_run_reports_the_cells_another_run_finished_meanwhile(tmp_path, monkey
     assert "| 1 source demo | 50.0% (16/32; 34-66%) | not run | not run | not run |" in lines
     assert "| 15 workspace demos | not run | 25.0% (8/32; 13-42%) | not run | not run |" in lines
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["hang_cup_success.png", "pot_food_success.png"]
+
+
+def test_table1s_shared_policy_config_is_replaced_whole_not_rewritten_in_place(tmp_path, monkeypatch):
+    """Two table1.py runs with one --out both write OUT/policy_VARIANT.yaml at their start; the
+    file is replaced by a rename, so a run reading it meanwhile holds the whole old text (an in-place
+    rewrite would show it an empty file and a wrong batch), and the new one is whole too."""
+    import argparse
+    from pathlib import Path
+
+    import yaml
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import table1
+
+    out = tmp_path / "out"
+    out.mkdir()
+    shared = out / "policy_obj_w128_128.yaml"
+    shared.write_text("batch: 32\n# the other run's copy\n")
+    reading = shared.open()  # the other run, between opening the file and reading it
+    args = argparse.Namespace(variant="obj_w128_128", policy_config=None, size=None, steps=None, out=out,
+                              cells_dir=None, preset=None, batch=None, heldout=None)
+    table1.apply_variant(args)
+    assert reading.read() == "batch: 32\n# the other run's copy\n"
+    reading.close()
+    assert yaml.safe_load(shared.read_text())["batch"] == args.batch == 32
+    assert sorted(p.name for p in out.iterdir()) == ["policy_obj_w128_128.yaml"]  # no temporary left
