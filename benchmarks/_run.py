@@ -1,9 +1,7 @@
-"""One ``r2rdreamer`` command of a benchmark, logged as the exact command line it ran, and the
-whole-file writes benchmarks that run side by side share."""
+"""One ``r2rdreamer`` command of a benchmark, logged as the exact command line it ran."""
 
 from __future__ import annotations
 
-import os
 import shlex
 import subprocess
 import sys
@@ -20,14 +18,3 @@ def run(log: list[str], *args: str) -> str:
     if done.returncode:
         raise RuntimeError(f"r2rdreamer {' '.join(args)} failed:\n{done.stderr[-2000:]}")
     return done.stdout
-
-
-def write_whole(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` as one rename of a temporary sibling, so a reader (another
-    benchmark run with the same ``--out``) sees the old file or the new one, never a truncated
-    one; the sibling is named by this process, so two writers never share it."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path

@@ -72,9 +72,9 @@ import time
 from pathlib import Path
 
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.files import write_text_whole
 
 from _pretrain import pretrain_figures, with_pretrained_encoder
-from _run import write_whole
 from _table1_report import CELLS, L1_TRIALS, across_settings, details, ladder, plot, preset_rows, table
 
 EXE = str(Path(sys.executable).with_name("r2rdreamer"))
@@ -173,7 +173,7 @@ def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
     poses = {k: np.asarray(v) for k, v in block["initial_object_poses"].items()}
     sampling = workspace_config(EditConfig(), make_task(task_name), poses).sampling
     block = {"regions": to_mapping(sampling.regions), "order": to_mapping(sampling.order)}
-    return write_whole(path, yaml.safe_dump({"editing": {"sampling": block}}))
+    return write_text_whole(path, yaml.safe_dump({"editing": {"sampling": block}}))
 
 
 def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[Path, dict]:
@@ -253,7 +253,7 @@ def apply_variant(args) -> None:
     if args.policy_config is None:
         args.policy_config = args.out / f"policy_{args.variant}.yaml"
         args.policy_config.parent.mkdir(parents=True, exist_ok=True)
-        write_whole(args.policy_config, yaml.safe_dump(settings))
+        write_text_whole(args.policy_config, yaml.safe_dump(settings))
     if args.preset is None:
         args.preset = settings.get("preset")
     used = yaml.safe_load(args.policy_config.read_text()) or {}
@@ -299,7 +299,7 @@ def task_config(task: str, args, log: list[str], cell: str) -> Path | None:
         settings = with_window({**settings, "window": args.window}, task, args.size)
     settings = with_pretrained_encoder(settings, task, args.size, args.out, log)
     path = args.policy_config.with_name(f"{args.policy_config.stem}{suffix}.yaml")
-    return write_whole(path, yaml.safe_dump(settings))
+    return write_text_whole(path, yaml.safe_dump(settings))
 
 
 def continued_summary(meta: dict) -> dict | None:

@@ -25,7 +25,6 @@ is refused rather than mixed.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Any
 
 from r2rdreamer.core.episode import Episode
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.files import write_text_whole
 from r2rdreamer.io import open_dataset, write_dataset
 from r2rdreamer.io.base import atomic_output
 from r2rdreamer.io.lerobot_merge import merge_lerobot
@@ -81,9 +81,7 @@ class RunDir:
         if self.root.exists() and any(self.root.iterdir()):
             raise InputError("exists, is not empty and holds no augment run; use another --out", str(self.root))
         self.staging.mkdir(parents=True, exist_ok=True)
-        tmp = run_file.with_name(f".{RUN_FILE}.partial")
-        tmp.write_text(json.dumps(self.key, indent=1))
-        tmp.replace(run_file)
+        write_text_whole(run_file, json.dumps(self.key, indent=1))
         return True
 
     def finished_report(self) -> dict[str, Any]:
@@ -100,9 +98,7 @@ class RunDir:
         """Record a finished job's result (written whole)."""
         path = self.staging / "jobs" / f"{job_id}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
-        tmp.write_text(json.dumps(result))
-        tmp.replace(path)
+        write_text_whole(path, json.dumps(result))
 
     def recorded(self, job_id: str) -> dict[str, Any] | None:
         """A finished job's result, or None when the job has not finished."""

@@ -17,6 +17,7 @@ from typing import Any
 
 from r2rdreamer.core.mapping import from_mapping, to_mapping
 from r2rdreamer.core.errors import InputError
+from r2rdreamer.core.files import write_text_whole
 
 TRIAL_KEYS = ("index", "success", "reason", "steps", "moved", "lifted", "stages", "first_close", "grasp_error_m",
               "grasp_offset_m")
@@ -96,10 +97,7 @@ class CellSummary:
         """Write to ``path`` whole (a temporary sibling renamed into place)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
-        os.replace(tmp, path)
-        return path
+        return write_text_whole(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
 
 def read_cells(folder: Path) -> dict[tuple[str, str], CellSummary]:
