@@ -116,6 +116,8 @@ CASES += [
                                                                  "--config", "{cfg_unknown}"]),
     ("augment-config-type", "output.crf: must be a number (integer), got 'high'", [
         "augment", "{source}", "--out", "{out}", "--config", "{cfg_type}"]),
+    ("augment-config-wan-size", "completion.wan: size must be [width, height], both positive", [
+        "augment", "{source}", "--out", "{out}", "--config", "{cfg_wan_size}"]),
     ("augment-config-list", "must contain a mapping at top level", ["augment", "{source}", "--out", "{out}",
                                                                     "--config", "{cfg_list}"]),
     ("plan-config-syntax", "cannot parse", ["plan", "{source}", "--config", "{cfg_syntax}"]),
@@ -186,7 +188,8 @@ def inputs(written, source, tmp_path_factory) -> dict[str, Path]:
         (shutil.copytree if written[fmt].is_dir() else shutil.copy)(written[fmt], dst)
         damage(dst)
         paths[name] = dst
-    files = {"cfg_unknown": "num_objects: 3\n", "cfg_type": "output: {crf: high}\n", "cfg_list": "- 1\n- 2\n",
+    files = {"cfg_unknown": "num_objects: 3\n", "cfg_type": "output: {crf: high}\n",
+             "cfg_wan_size": "completion: {wan: {size: [64, 0]}}\n", "cfg_list": "- 1\n- 2\n",
              "cfg_syntax": "a: [1, 2\n", "policy_cfg_type": "steps: lots\n",
              "policy_cfg_override": "overrides: {n_obs_steps: lots}\n",
              "policy_cfg_unknown": "overrides: {no_such_field: 1}\n",

@@ -267,3 +267,62 @@ def test_the_diffusers_scheduler_reproduces_the_hand_written_euler_sampler(tmp_p
     with torch.no_grad():
         ref_frames = ((decode(reference)[0].permute(1, 2, 3, 0).clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
     assert np.abs(ours.astype(int) - ref_frames.numpy()[:5, :16, :16].astype(int)).max() <= 1
+
+
+def test_a_model_frame_averages_known_colours_and_marks_any_covered_hole():
+    import numpy as np
+
+    from r2rdreamer.completion.wan.backend import model_frame
+
+    rgb = np.zeros((4, 8, 3), np.uint8)
+    rgb[:, :4] = 40
+    rgb[:, 4:] = 200
+    holes = np.zeros((4, 8), bool)
+    holes[0, 7] = True  # one hole pixel in the top-right 2x2 block
+    rgb[holes] = 0
+    small, small_holes = model_frame(rgb, holes, (4, 2))
+    assert small.shape == (2, 4, 3) and small_holes.shape == (2, 4)
+    assert small_holes.tolist() == [[False, False, False, True], [False, False, False, False]]
+    assert (small[~small_holes][:, 0] == [40, 40, 200, 40, 40, 200, 200]).all()  # no hole black mixed in
+    assert (small[small_holes] == 0).all()
+    same = model_frame(rgb, holes, (8, 4))
+    assert same[0] is rgb and same[1] is holes
+    assert model_frame(rgb, holes, None)[0] is rgb
+
+
+def test_a_model_size_generates_small_and_composes_at_the_output_resolution(tmp_path, monkeypatch):
+    import numpy as np
+    from scipy.ndimage import distance_transform_edt
+
+    from r2rdreamer.completion.base import CompletionContext
+    from r2rdreamer.completion.registry import completion_from_config
+    from r2rdreamer.augment.config import CompletionConfig, WanConfig
+    from r2rdreamer.completion.wan.sample import ChunkedSampler
+    from r2rdreamer.projection.render import ENVIRONMENT, ControlFrame
+
+    h, w = 32, 48
+    rng = np.random.default_rng(3)
+    holes = np.zeros((h, w), bool)
+    holes[8:20, 10:30] = True
+    rgb = rng.integers(0, 255, (h, w, 3), dtype=np.uint8)
+    rgb[holes] = 0
+    frames = [ControlFrame(rgb=rgb, unmasked=rgb, holes=holes, depth=np.ones((h, w), np.float32),
+                           label=np.full((h, w), ENVIRONMENT, np.int16))] * 5
+    seen = []
+    real = ChunkedSampler.__call__
+
+    def spy(self, pairs):
+        pairs = list(pairs)
+        seen.extend(c.shape for c, _ in pairs)
+        return real(self, iter(pairs))
+
+    monkeypatch.setattr(ChunkedSampler, "__call__", spy)
+    config = CompletionConfig(feather=1, wan=WanConfig(checkpoint=str(_small_checkpoint(tmp_path)), steps=1, chunk=5,
+                                                      size=(24, 16)))
+    out = list(completion_from_config("wan", config).complete(iter(frames), CompletionContext()))
+    assert seen == [(16, 24, 3)] * 5  # the model ran at [width, height] = [24, 16]
+    assert len(out) == 5 and all(f.shape == (h, w, 3) for f in out)
+    far = distance_transform_edt(~holes) > 2  # beyond the 1-px blend: every known pixel at full resolution
+    assert all((f[far] == rgb[far]).all() for f in out)
+    with pytest.raises(ValueError, match="both positive"):
+        WanConfig(size=(24, 0))

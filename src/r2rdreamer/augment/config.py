@@ -58,6 +58,9 @@ class WanConfig:
         background: give the model the fused static background as control pixels (unknown
             environment pixels where the background is known), as the classical backend
             fills them; the model generates the rest.
+        size: ``[width, height]`` the model generates at (the resolution it was trained at);
+            null = the output video's. Control frames are scaled down to it, generated frames
+            back up, and composition keeps every known pixel at the output resolution.
     """
 
     checkpoint: str | None = None
@@ -67,8 +70,11 @@ class WanConfig:
     color_match: bool = True
     device: str = "auto"
     background: bool = True
+    size: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
+        if self.size is not None and (len(self.size) != 2 or min(self.size) <= 0):
+            raise ValueError(f"size must be [width, height], both positive, got {list(self.size)}")
         if self.steps < 1 or self.shift <= 0:
             raise ValueError("steps must be >= 1 and shift > 0")
         if self.device not in ("auto", "cpu", "cuda"):

@@ -37,12 +37,13 @@ def make_completion(name: str, **options) -> Completion:
 
 def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift: float = 1.0,
          chunk: int | None = None, color_match: bool = True, device: str = "auto",
-         background: bool = True) -> Completion:
+         background: bool = True, size: tuple[int, int] | None = None) -> Completion:
     _require_checkpoint(checkpoint)
     from r2rdreamer.completion.wan.backend import WanCompletion
     from r2rdreamer.completion.wan.sample import SamplerConfig
 
-    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background)
+    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background,
+                        None if size is None else (int(size[0]), int(size[1])))
 
 
 def completion_from_config(name: str, config) -> Completion:
@@ -53,7 +54,8 @@ def completion_from_config(name: str, config) -> Completion:
     if name == "wan":
         w = config.wan
         return make_completion(name, checkpoint=w.checkpoint, feather=config.feather, steps=w.steps, shift=w.shift,
-                               chunk=w.chunk, color_match=w.color_match, device=w.device, background=w.background)
+                               chunk=w.chunk, color_match=w.color_match, device=w.device, background=w.background,
+                               size=w.size)
     return make_completion(name)
 
 

@@ -5,6 +5,12 @@ prompt is the task; each chunk after the first is conditioned on the previous ch
 frame; unknown environment pixels the fused static background knows are given to the model
 as control pixels) and every generated frame is composed with its control frame as the paper does
 (``compose``: control pixels kept, generated pixels in the unknown ones, feathered edge).
+
+With ``size``, the model runs at that resolution, as a video model trained at one resolution is
+run on videos of another: each control frame goes down to ``size`` (area average; a model pixel
+is a hole where any of its source pixels is one, so no known colour mixes with a hole's black),
+each generated frame comes back up (bilinear), and composition is at the output resolution, so
+every known pixel keeps its full-resolution value.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
@@ -34,17 +41,21 @@ class WanCompletion(Completion):
         background: unknown environment pixels where the fused static background is known
             become control pixels before sampling (``completion.base.background_fill``), so the
             model generates only what nobody saw.
+        size: ``(width, height)`` the model generates at (``model_frame``), or None for the
+            control video's own.
     """
 
     name = "wan"
 
     def __init__(self, checkpoint: Path | CompletionModel, sampler: SamplerConfig = SamplerConfig(),
-                 chunk: int | None = None, feather: int = 2, device: str = "auto", background: bool = True) -> None:
+                 chunk: int | None = None, feather: int = 2, device: str = "auto", background: bool = True,
+                 size: tuple[int, int] | None = None) -> None:
         self.device = pick_device(device, "completion.wan.device")
         self.cm = load(Path(checkpoint), self.device) if not isinstance(checkpoint, CompletionModel) else checkpoint
         self.cm.to(self.device).modules().eval()
         self.sampler, self.feather, self.background = sampler, feather, background
         self.chunk = chunk or self.cm.preset.frames
+        self.size = size
 
     def complete(self, frames: Iterable[ControlFrame], context: CompletionContext) -> Iterator[np.ndarray]:
         with torch.no_grad():
@@ -58,8 +69,22 @@ class WanCompletion(Completion):
             for frame in frames:
                 rgb, unknown = background_fill(frame, context) if fill else (frame.rgb, frame.unknown)
                 pending.append((rgb, unknown))
-                yield rgb, unknown
+                yield model_frame(rgb, unknown, self.size)
 
         for generated in sampler(pairs()):
             rgb, unknown = pending.popleft()
+            if generated.shape != rgb.shape:
+                generated = cv2.resize(generated, (rgb.shape[1], rgb.shape[0]), interpolation=cv2.INTER_LINEAR)
             yield compose(rgb, unknown, generated, self.feather)
+
+
+def model_frame(rgb: np.ndarray, unknown: np.ndarray, size: tuple[int, int] | None) -> tuple[np.ndarray, np.ndarray]:
+    """A control frame ``uint8 (H, W, 3)`` and its holes ``bool (H, W)`` at ``size = (width,
+    height)``: colours area-averaged, a pixel a hole where any pixel it covers is one. ``None``
+    or the frame's own size returns them unchanged."""
+    if size is None or (rgb.shape[1], rgb.shape[0]) == tuple(size):
+        return rgb, unknown
+    small = cv2.resize(rgb, tuple(size), interpolation=cv2.INTER_AREA)
+    holes = cv2.resize(unknown.astype(np.float32), tuple(size), interpolation=cv2.INTER_AREA) > 0
+    small[holes] = 0
+    return small, holes
