@@ -8,8 +8,9 @@ for these cells:
 - `1`: one scripted source demo, recorded in the source region (`sim record --seed SEED`);
 - `1+aug`: that demo plus `--num` R2RDreamer demos augmented from it with every object's
   placement region set to the task's workspace (classical completion);
-- `1+aug-wan`: the same with the learned completion backend (`--wan-checkpoint CKPT`, a
-  checkpoint trained at the policy's resolution); only when the checkpoint is given;
+- `1+aug-wan`: the same with the learned completion backend: `--wan-checkpoint CKPT`, or
+  `small-cpu` trained here for `--wan-steps` on pairs of the task's own source demo at the
+  policy's image resolution, which augmentation runs it at (`_completion_cell.py`); only when asked for;
 - `5`, `15`, `30`: that many scripted demos drawn anywhere in the task's workspace
   (`sim record --placement workspace`), as a person collecting demos spreads the objects;
   their draws never repeat an evaluation configuration;
@@ -54,7 +55,8 @@ policies, and an existing recording of another revision is refused.
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
         [--eval-workers 1] [--eval-batch 8] [--policy-config P.yaml] [--preset cpu] [--heldout 16]
-        [--wan-checkpoint CKPT] [--cells-dir docs/results/cells] [--plots DIR] [--table-only]
+        [--wan-checkpoint CKPT | --wan-steps 2707 --wan-pairs 240] [--cells-dir docs/results/cells]
+        [--plots DIR] [--table-only]
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ from pathlib import Path
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.files import write_text_whole
 
+from _completion_cell import completion_checkpoint, wan_run_config
 from _pretrain import pretrain_figures, with_pretrained_encoder
 from _table1_report import CELLS, L1_TRIALS, across_settings, details, ladder, plot, preset_rows, table
 
@@ -189,10 +192,13 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
     if cell == "1":
         return subset(source, data / f"{name}_1", 1), extra
     if cell.startswith("1+aug"):
-        completion = ["--completion", "wan", "--completion-checkpoint", str(args.wan_checkpoint)] \
-            if cell == "1+aug-wan" else ["--completion", "classical"]
-        aug = data / f"{name}_{cell}{args.num}"
+        completion, learned = ["--completion", "classical"], None
         config = workspace_run_config(source, task, data / f"{name}_workspace.yaml")
+        if cell == "1+aug-wan":
+            ckpt, learned = completion_checkpoint(source, data, name, args, log, cli, made)
+            completion = ["--completion", "wan", "--completion-checkpoint", str(ckpt)]
+            config = wan_run_config(config, tuple(learned["size"]), data / f"{name}_workspace_wan.yaml")
+        aug = data / f"{name}_{cell}{args.num}"
         made(log, aug / "dataset", "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed",
              str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
         placements = dataset_placements(aug / "dataset")
@@ -200,6 +206,8 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
                  "coverage": round(coverage(make_task(task).evaluation_set(), placements,
                                            look_alikes=make_task(task).look_alikes()), 4),
                  "placement_map": str(next((aug / "previews").glob("placements_*.png"), ""))}
+        if learned is not None:
+            extra["completion"] = learned
         return subset(source, data / f"{name}_{cell}{args.num}_train", 1, [aug / "dataset"]), extra
     count = max(30, int(cell))  # one recording serves 5, 15 and 30; a larger cell's starts with the same 30
     workspace = data / f"{name}_workspace{count}"
@@ -407,7 +415,12 @@ def main() -> None:
                          "image size, steps, EMA, LR schedule and overrides; --policy-config replaces it")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trials", type=int, default=32, help="held-out configurations per cell (32 = the protocol)")
-    ap.add_argument("--wan-checkpoint", type=Path, default=None, help="the learned completion for 1+aug-wan")
+    ap.add_argument("--wan-checkpoint", type=Path, default=None,
+                    help="the learned completion for 1+aug-wan (default: trained here on the task's source demo "
+                         "at the policy's image resolution, _completion_cell.py)")
+    ap.add_argument("--wan-steps", type=int, default=2707,
+                    help="training steps of that completion when trained here (batch 2; the README's measured run)")
+    ap.add_argument("--wan-pairs", type=int, default=240, help="its training pairs (17-frame clips) when trained here")
     ap.add_argument("--eval-workers", type=int, default=1, help="processes per evaluation (same outcomes for any)")
     ap.add_argument("--eval-batch", type=int, default=8,
                     help="trials per lockstep block in an evaluation (policy eval --batch; the cells before "
@@ -425,8 +438,6 @@ def main() -> None:
     for c in wanted:
         if c not in CELLS:
             raise InputError(f"unknown cell {c!r} ({', '.join(CELLS)})")
-        if c == "1+aug-wan" and args.wan_checkpoint is None:
-            raise InputError("the 1+aug-wan cell needs --wan-checkpoint")
     found, done, stale = cells_in(args)
     for line in stale:
         print(line, flush=True)

@@ -304,3 +304,42 @@ def test_table1s_shared_policy_config_is_replaced_whole_not_rewritten_in_place(t
     reading.close()
     assert yaml.safe_load(shared.read_text())["batch"] == args.batch == 32
     assert sorted(p.name for p in out.iterdir()) == ["policy_obj_w128_128.yaml"]  # no temporary left
+
+
+def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_image_size(source, tmp_path, monkeypatch):
+    """Without --wan-checkpoint the 1+aug-wan cell trains small-cpu on pairs of the task's own source
+    demo at the policy's image_resize ([height, width]), records both commands, reuses the pairs
+    and resumes the run when asked again, and hands augmentation that size as completion.wan.size."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import table1
+    from _completion_cell import completion_checkpoint, model_size, wan_run_config
+
+    policy = tmp_path / "policy.yaml"
+    policy.write_text("image_resize: [16, 24]\nbatch: 32\n")
+    assert model_size(policy, "160x120") == (24, 16) and model_size(None, "128x96") == (128, 96)
+    args = argparse.Namespace(policy_config=policy, size="160x120", wan_checkpoint=None, wan_steps=2, wan_pairs=2,
+                              seed=0)
+    log: list[str] = []
+    ckpt, extra = completion_checkpoint(source, tmp_path, "build_bridge", args, log, table1.cli, table1.made)
+    assert json.loads((ckpt / "checkpoint.json").read_text())["step"] == 2
+    assert extra["size"] == [24, 16] and extra["steps"] == 2 and extra["trained_here"] and extra["pairs"] == 2
+    pairs = tmp_path / "build_bridge_completion24x16" / "pairs2"
+    from r2rdreamer.completion.wan.pairs import load_pair, read_index
+
+    assert load_pair(pairs, read_index(pairs)[0])["target"].shape == (17, 16, 24, 3)
+    assert [line.split()[:3] for line in log] == [["r2rdreamer", "completion", "pairs"],
+                                                   ["r2rdreamer", "completion", "train"]]
+    stamp = (pairs / "index.json").stat().st_mtime_ns
+    again: list[str] = []
+    assert completion_checkpoint(source, tmp_path, "build_bridge", args, again, table1.cli, table1.made)[0] == ckpt
+    assert again == log and (pairs / "index.json").stat().st_mtime_ns == stamp  # pairs reused, run already done
+    workspace = tmp_path / "ws.yaml"
+    workspace.write_text("editing: {sampling: {regions: {}}}\n")
+    made = yaml.safe_load(wan_run_config(workspace, (24, 16), tmp_path / "ws_wan.yaml").read_text())
+    assert made == {"editing": {"sampling": {"regions": {}}}, "completion": {"wan": {"size": [24, 16]}}}
