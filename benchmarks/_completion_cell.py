@@ -18,15 +18,20 @@ from pathlib import Path
 
 import yaml
 
+from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.files import write_text_whole
 
 FRAMES, BATCH, SAVE_EVERY = 17, 2, 50  # completion_quality.py's measured setting (with --wan-pairs 240)
 
 
 def model_size(policy_config: Path | None, size: str) -> tuple[int, int]:
-    """``(width, height)`` the policy sees its images at: ``image_resize`` of its config
-    (``[height, width]``), else the recording's ``WxH``."""
-    settings = yaml.safe_load(policy_config.read_text()) or {} if policy_config is not None else {}
+    """``(width, height)`` the policy sees its whole images at: ``image_resize`` of its config
+    (``[height, width]``), else the recording's ``WxH``. A config with an ``image_crop`` is
+    refused: the policy would see its window at more pixels than that."""
+    settings = {} if policy_config is None else yaml.safe_load(policy_config.read_text()) or {}
+    if settings.get("image_crop"):
+        raise InputError(f"{policy_config}: the 1+aug-wan cell trains its completion for the policy's whole image, and "
+                         "this setting crops it (image_crop); give --wan-checkpoint")
     if settings.get("image_resize"):
         h, w = settings["image_resize"]
         return int(w), int(h)
@@ -39,6 +44,9 @@ def completion_checkpoint(source: Path, data: Path, name: str, args, log: list[s
     and what its summary keeps of it: ``--wan-checkpoint`` as given, or one trained here
     (``--wan-steps`` steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``). ``cli`` and
     ``made`` are table1's command runners, so every command lands in the cell's ``log``."""
+    if getattr(args, "window", None) is not None and args.wan_checkpoint is None:
+        raise InputError("the 1+aug-wan cell trains its completion for the policy's whole image, and this setting's "
+                         "window crops it; give --wan-checkpoint")
     w, h = model_size(args.policy_config, args.size)
     if args.wan_checkpoint is not None:
         given = Path(args.wan_checkpoint)

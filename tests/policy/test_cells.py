@@ -323,6 +323,10 @@ def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_ima
     policy = tmp_path / "policy.yaml"
     policy.write_text("image_resize: [16, 24]\nbatch: 32\n")
     assert model_size(policy, "160x120") == (24, 16) and model_size(None, "128x96") == (128, 96)
+    cropped = tmp_path / "cropped.yaml"
+    cropped.write_text("image_crop: [0, 0, 60, 80]\nimage_resize: [16, 24]\n")
+    with pytest.raises(InputError, match="image_crop"):
+        model_size(cropped, "160x120")
     args = argparse.Namespace(policy_config=policy, size="160x120", wan_checkpoint=None, wan_steps=2, wan_pairs=2,
                               seed=0)
     log: list[str] = []
