@@ -19,7 +19,8 @@ L1_TRIALS, L1_TARGET, L2_TARGET = 10, 8, 0.5
 
 def table(cells: dict, tasks: list[str]) -> str:
     """Full task success per cell and task, then the ``1+aug`` minus ``1`` differences (the headline)
-    and the ``1+aug`` minus ``15`` differences (the project's second target), where both cells are in."""
+    and the ``1+aug`` minus ``15`` differences (the project's second target), and for the learned
+    completion ``1+aug-wan`` minus ``1`` and minus ``1+aug``, where both cells are in."""
     lines = ["| data | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 1) + "|"]
     for cell in CELLS:
         if not any((t, cell) in cells for t in tasks):
@@ -34,7 +35,10 @@ def table(cells: dict, tasks: list[str]) -> str:
             row.append(f"{100 * s.successes / s.trials:.1f}% ({s.successes}/{s.trials}; {100 * lo:.0f}-{100 * hi:.0f}%)")
         lines.append(f"| {LABELS.get(cell, f'{cell} workspace demos')} | " + " | ".join(row) + " |")
     diffs = [difference_line(cells, tasks, "1+aug", "1", "1 source + R2RDreamer minus 1 source"),
-             difference_line(cells, tasks, "1+aug", "15", "1 source + R2RDreamer minus 15 workspace demos")]
+             difference_line(cells, tasks, "1+aug", "15", "1 source + R2RDreamer minus 15 workspace demos"),
+             difference_line(cells, tasks, "1+aug-wan", "1", "1 source + R2RDreamer (wan) minus 1 source"),
+             difference_line(cells, tasks, "1+aug-wan", "1+aug",
+                             "1 source + R2RDreamer, learned (wan) minus classical completion")]
     return "\n".join(lines) + "".join(f"\n\n{d}" for d in diffs if d)
 
 

@@ -225,6 +225,12 @@ def test_the_table_gives_each_difference_only_where_both_cells_are_in(monkeypatc
                          "(95% CI -20.8 to +20.8)"]  # pot_food has no 15 cell: left out, not read as 0
     del cells["hang_cup", "15"]
     assert "minus 15" not in table(cells, ["pot_food", "hang_cup"])
+    assert "wan" not in table(cells, ["pot_food", "hang_cup"])
+    cells["pot_food", "1+aug-wan"] = _cell("pot_food", "1+aug-wan", 20)
+    lines = table(cells, ["pot_food", "hang_cup"]).splitlines()
+    assert "| 1 source + R2RDreamer (wan) | 62.5% (20/32; 45-77%) | not run |" in lines
+    assert "1 source + R2RDreamer, learned (wan) minus classical completion: pot_food: +12.5 points " \
+           "(95% CI -11.3 to +34.4)" in lines
 
 
 def test_table1_rebuilds_the_plots_from_the_summaries_into_their_own_folder(tmp_path):
