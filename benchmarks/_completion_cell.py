@@ -18,39 +18,41 @@ from pathlib import Path
 
 import yaml
 
+from r2rdreamer.commands.options import parse_size
 from r2rdreamer.core.errors import InputError
 from r2rdreamer.core.files import write_text_whole
 
 FRAMES, BATCH, SAVE_EVERY = 17, 2, 50  # completion_quality.py's measured setting (with --wan-pairs 240)
 
 
-def model_size(policy_config: Path | None, size: str) -> tuple[int, int]:
+def model_size(policy_config: Path | None, size: str, window: float | None = None) -> tuple[int, int] | None:
     """``(width, height)`` the policy sees its whole images at: ``image_resize`` of its config
-    (``[height, width]``), else the recording's ``WxH``. A config with an ``image_crop`` is
-    refused: the policy would see its window at more pixels than that."""
+    (``[height, width]``), else the recording's ``WxH``. ``None`` where the policy crops them
+    (``image_crop``, or a setting's ``window``): it then sees its window at more pixels than that."""
     settings = {} if policy_config is None else yaml.safe_load(policy_config.read_text()) or {}
-    if settings.get("image_crop"):
-        raise InputError(f"{policy_config}: the 1+aug-wan cell trains its completion for the policy's whole image, and "
-                         "this setting crops it (image_crop); give --wan-checkpoint")
+    if window is not None or settings.get("image_crop"):
+        return None
     if settings.get("image_resize"):
         h, w = settings["image_resize"]
         return int(w), int(h)
-    w, h = size.split("x")
-    return int(w), int(h)
+    return parse_size(size)
 
 
 def completion_checkpoint(source: Path, data: Path, name: str, args, log: list[str], cli, made) -> tuple[Path, dict]:
     """The checkpoint folder a ``1+aug-wan`` cell of the task recorded in ``source`` augments with,
-    and what its summary keeps of it: ``--wan-checkpoint`` as given, or one trained here
-    (``--wan-steps`` steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``). ``cli`` and
-    ``made`` are table1's command runners, so every command lands in the cell's ``log``."""
-    if getattr(args, "window", None) is not None and args.wan_checkpoint is None:
-        raise InputError("the 1+aug-wan cell trains its completion for the policy's whole image, and this setting's "
-                         "window crops it; give --wan-checkpoint")
-    w, h = model_size(args.policy_config, args.size)
+    and what its summary keeps of it: ``--wan-checkpoint`` as given (run at the policy's size, or
+    at the recording's where the policy crops: ``size`` None), or one trained here (``--wan-steps``
+    steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``), which a cropping policy
+    refuses. ``cli`` and ``made`` are table1's command runners, so every command lands in the
+    cell's ``log``."""
+    size = model_size(args.policy_config, args.size, args.window)
     if args.wan_checkpoint is not None:
         given = Path(args.wan_checkpoint)
-        return given, {"checkpoint": str(given), "size": [w, h], "trained_here": False}
+        return given, {"checkpoint": str(given), "size": None if size is None else list(size), "trained_here": False}
+    if size is None:
+        raise InputError("the 1+aug-wan cell trains its completion for the policy's whole image, and this setting "
+                         "crops it (image_crop or window); give --wan-checkpoint")
+    w, h = size
     root = data / f"{name}_completion{w}x{h}"
     pairs = root / f"pairs{args.wan_pairs}"
     made(log, pairs, "completion", "pairs", str(source), "--out", str(pairs), "--num", str(args.wan_pairs),
@@ -72,8 +74,10 @@ def training_figures(run: Path) -> dict:
             "first_loss": round(sum(head) / len(head), 5)}
 
 
-def wan_run_config(workspace: Path, size: tuple[int, int], path: Path) -> Path:
-    """The workspace run config (``workspace_run_config``'s) with the model's resolution added."""
+def wan_run_config(workspace: Path, size: list[int] | None, path: Path) -> Path:
+    """The workspace run config (``workspace_run_config``'s) with the model's resolution added
+    (none: the model runs at the recording's)."""
     settings = yaml.safe_load(workspace.read_text()) or {}
-    settings.setdefault("completion", {}).setdefault("wan", {})["size"] = list(size)
+    if size is not None:
+        settings.setdefault("completion", {}).setdefault("wan", {})["size"] = list(size)
     return write_text_whole(path, yaml.safe_dump(settings))

@@ -197,7 +197,7 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
         if cell == "1+aug-wan":
             ckpt, learned = completion_checkpoint(source, data, name, args, log, cli, made)
             completion = ["--completion", "wan", "--completion-checkpoint", str(ckpt)]
-            config = wan_run_config(config, tuple(learned["size"]), data / f"{name}_workspace_wan.yaml")
+            config = wan_run_config(config, learned["size"], data / f"{name}_workspace_wan.yaml")
         aug = data / f"{name}_{cell}{args.num}"
         made(log, aug / "dataset", "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed",
              str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)

@@ -331,10 +331,15 @@ def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_ima
     assert model_size(policy, "160x120") == (24, 16) and model_size(None, "128x96") == (128, 96)
     cropped = tmp_path / "cropped.yaml"
     cropped.write_text("image_crop: [0, 0, 60, 80]\nimage_resize: [16, 24]\n")
+    assert model_size(cropped, "160x120") is None and model_size(policy, "160x120", window=0.3) is None
+    refused = argparse.Namespace(policy_config=cropped, size="160x120", window=None, wan_checkpoint=None)
     with pytest.raises(InputError, match="image_crop"):
-        model_size(cropped, "160x120")
-    args = argparse.Namespace(policy_config=policy, size="160x120", wan_checkpoint=None, wan_steps=2, wan_pairs=2,
-                              seed=0)
+        completion_checkpoint(source, tmp_path, "build_bridge", refused, [], table1.cli, table1.made)
+    given = argparse.Namespace(policy_config=cropped, size="160x120", window=None, wan_checkpoint="ckpt")
+    _, kept = completion_checkpoint(source, tmp_path, "build_bridge", given, [], table1.cli, table1.made)
+    assert kept["size"] is None  # a given checkpoint runs at the recording's size where the policy crops
+    args = argparse.Namespace(policy_config=policy, size="160x120", window=None, wan_checkpoint=None, wan_steps=2,
+                              wan_pairs=2, seed=0)
     log: list[str] = []
     ckpt, extra = completion_checkpoint(source, tmp_path, "build_bridge", args, log, table1.cli, table1.made)
     assert json.loads((ckpt / "checkpoint.json").read_text())["step"] == 2
@@ -351,5 +356,7 @@ def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_ima
     assert again == log and (pairs / "index.json").stat().st_mtime_ns == stamp  # pairs reused, run already done
     workspace = tmp_path / "ws.yaml"
     workspace.write_text("editing: {sampling: {regions: {}}}\n")
-    made = yaml.safe_load(wan_run_config(workspace, (24, 16), tmp_path / "ws_wan.yaml").read_text())
+    made = yaml.safe_load(wan_run_config(workspace, [24, 16], tmp_path / "ws_wan.yaml").read_text())
     assert made == {"editing": {"sampling": {"regions": {}}}, "completion": {"wan": {"size": [24, 16]}}}
+    unsized = yaml.safe_load(wan_run_config(workspace, None, tmp_path / "ws_wan.yaml").read_text())
+    assert unsized == {"editing": {"sampling": {"regions": {}}}}

@@ -42,8 +42,7 @@ def _wan(checkpoint: str | None = None, feather: int = 2, steps: int = 20, shift
     from r2rdreamer.completion.wan.backend import WanCompletion
     from r2rdreamer.completion.wan.sample import SamplerConfig
 
-    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background,
-                        None if size is None else (int(size[0]), int(size[1])))
+    return WanCompletion(checkpoint, SamplerConfig(steps, shift, color_match), chunk, feather, device, background, size)
 
 
 def completion_from_config(name: str, config) -> Completion:
