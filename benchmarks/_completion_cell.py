@@ -41,7 +41,7 @@ def model_size(policy_config: Path | None, size: str, window: float | None = Non
 def completion_checkpoint(source: Path, data: Path, name: str, args, log: list[str], cli, made) -> tuple[Path, dict]:
     """The checkpoint folder a ``1+aug-wan`` cell of the task recorded in ``source`` augments with,
     and what its summary keeps of it: ``--wan-checkpoint`` as given (run at the policy's size, or
-    at the recording's where the policy crops: ``size`` None), or one trained here (``--wan-steps``
+    where the policy crops, ``size`` None, at the checkpoint's ``trained_size``), or one trained here (``--wan-steps``
     steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``), which a cropping policy
     refuses. ``cli`` and ``made`` are table1's command runners, so every command lands in the
     cell's ``log``."""

@@ -172,6 +172,9 @@ CASES += [
     ("augment-half-checkpoint", "not a completion checkpoint", ["augment", "{source}", "--out", "{out}",
                                                                 "--completion", "wan", "--completion-checkpoint",
                                                                 "{half_checkpoint}"]),
+    ("augment-checkpoint-size", "checkpoint.json: trained_size must be [width, height] in positive pixels", [
+        "augment", "{source}", "--out", "{out}", "--completion", "wan", "--completion-checkpoint",
+        "{sized_checkpoint}"]),
     ("depth-empty-model", "not a depth-estimation model folder", ["depth", "{folder}", "--out", "{out}",
                                                                   "--estimate", "{empty}"]),
 ]
@@ -198,7 +201,7 @@ def inputs(written, source, tmp_path_factory) -> dict[str, Path]:
         paths[name] = root / f"{name}.yaml"
         paths[name].write_text(text)
     for name in ("empty", "half_run", "damaged_run", "half_policy", "pairs_damaged", "pairs_missing",
-                 "half_checkpoint", "policy_run"):
+                 "half_checkpoint", "sized_checkpoint", "policy_run"):
         paths[name] = root / name
         paths[name].mkdir()
     (paths["half_run"] / "dataset").mkdir()
@@ -209,6 +212,8 @@ def inputs(written, source, tmp_path_factory) -> dict[str, Path]:
     (paths["pairs_damaged"] / "index.json").write_text("{oops")
     (paths["pairs_missing"] / "index.json").write_text('{"pairs": [{"file": "pairs/p0.npz"}]}')
     (paths["half_checkpoint"] / "checkpoint.json").write_text("{}")
+    (paths["sized_checkpoint"] / "checkpoint.json").write_text('{"preset": "small-cpu", "trained_size": [64, 0]}')
+    (paths["sized_checkpoint"] / "weights.safetensors").write_text("")
     (paths["policy_run"] / "run.json").write_text("{}")
     (paths["policy_run"] / "policy").mkdir()
     for name in ("config.json", "model.safetensors"):

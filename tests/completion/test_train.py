@@ -33,7 +33,8 @@ def test_training_saves_checkpoints_and_resumes_to_the_same_losses(pairs, tmp_pa
     assert len(losses[0]) == 4 and all(np.isfinite(losses[0]))
     np.testing.assert_allclose(losses[1], losses[0], rtol=1e-5)
     assert (tmp_path / "whole" / "loss.png").stat().st_size > 0
-    assert load(tmp_path / "whole" / "checkpoint").step == 4
+    trained = load(tmp_path / "whole" / "checkpoint")
+    assert trained.step == 4 and trained.trained_size == (32, 24)  # the pairs' [width, height]
 
 
 def test_train_command_and_bad_inputs(pairs, tmp_path, capsys):

@@ -94,13 +94,14 @@ def test_loss_weighting_matches_a_hand_computed_case():
     torch.testing.assert_close(weighted_flow_matching(v, x0, x1, q, lam=0.0), torch.tensor(2.5))
 
 
-def _small_checkpoint(tmp_path):
+def _small_checkpoint(tmp_path, trained_size=None, name="ckpt"):
     from r2rdreamer.completion.wan.checkpoint import build, save
 
     cm = build("small-cpu", overrides={"num_layers": 1, "num_attention_heads": 2, "attention_head_dim": 16,
                                        "ffn_dim": 32})
-    save(cm, tmp_path / "ckpt")
-    return tmp_path / "ckpt"
+    cm.trained_size = trained_size
+    save(cm, tmp_path / name)
+    return tmp_path / name
 
 
 def test_chunks_overlap_by_one_frame_and_later_chunks_start_from_the_last_generated_frame(tmp_path, monkeypatch):
@@ -151,7 +152,7 @@ def test_composition_keeps_every_control_pixel_beyond_the_feather_exactly():
 
 
 def test_a_checkpoint_loads_back_identically_and_a_bad_folder_is_refused(tmp_path):
-    from r2rdreamer.completion.wan.checkpoint import load
+    from r2rdreamer.completion.wan.checkpoint import check, load
     from r2rdreamer.core.errors import InputError
 
     path = _small_checkpoint(tmp_path)
@@ -161,6 +162,13 @@ def test_a_checkpoint_loads_back_identically_and_a_bad_folder_is_refused(tmp_pat
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="not a completion checkpoint"):
         load(tmp_path / "empty")
+    assert a.trained_size is None  # saved before any training: no size recorded
+    meta = path / "checkpoint.json"
+    meta.write_text(meta.read_text().replace('"trained_size": null', '"trained_size": [64, 0]'))
+    for refuse in (check, load):  # augment's check refuses it before anything is written
+        with pytest.raises(InputError, match="trained_size must be") as err:
+            refuse(path)
+        assert str(meta) in str(err.value)
 
 
 def test_data_prediction_turns_the_clean_estimate_into_the_velocity():
@@ -324,5 +332,12 @@ def test_a_model_size_generates_small_and_composes_at_the_output_resolution(tmp_
     assert len(out) == 5 and all(f.shape == (h, w, 3) for f in out)
     far = distance_transform_edt(~holes) > 2  # beyond the 1-px blend: every known pixel at full resolution
     assert all((f[far] == rgb[far]).all() for f in out)
+    seen.clear()  # no size given: the checkpoint's own training size; a given size wins over it
+    trained = str(_small_checkpoint(tmp_path, trained_size=(16, 8), name="trained"))
+    for size, expected in ((None, (8, 16, 3)), ((24, 16), (16, 24, 3))):
+        config = CompletionConfig(feather=1, wan=WanConfig(checkpoint=trained, steps=1, chunk=5, size=size))
+        list(completion_from_config("wan", config).complete(iter(frames), CompletionContext()))
+        assert seen == [expected] * 5
+        seen.clear()
     with pytest.raises(ValueError, match="both positive"):
         WanConfig(size=(24, 0))

@@ -58,8 +58,9 @@ class WanConfig:
         background: give the model the fused static background as control pixels (unknown
             environment pixels where the background is known), as the classical backend
             fills them; the model generates the rest.
-        size: ``[width, height]`` the model generates at (the resolution it was trained at);
-            null = the output video's. Control frames are scaled down to it, generated frames
+        size: ``[width, height]`` the model generates at; null = the size its checkpoint was
+            trained at (``trained_size`` in checkpoint.json), or the output video's for a
+            checkpoint that records none. Control frames are scaled down to it, generated frames
             back up, and composition keeps every known pixel at the output resolution.
     """
 

@@ -6,11 +6,11 @@ frame; unknown environment pixels the fused static background knows are given to
 as control pixels) and every generated frame is composed with its control frame as the paper does
 (``compose``: control pixels kept, generated pixels in the unknown ones, feathered edge).
 
-With ``size``, the model runs at that resolution, as a video model trained at one resolution is
-run on videos of another: each control frame goes down to ``size`` (area average; a model pixel
-is a hole where any of its source pixels is one, so no known colour mixes with a hole's black),
-each generated frame comes back up (bilinear), and composition is at the output resolution, so
-every known pixel keeps its full-resolution value.
+The model runs at ``size``, by default the resolution its checkpoint was trained at, as a video
+model trained at one resolution is run on videos of another: each control frame goes down to
+``size`` (area average; a model pixel is a hole where any of its source pixels is one, so no
+known colour mixes with a hole's black), each generated frame comes back up (bilinear), and
+composition is at the output resolution, so every known pixel keeps its full-resolution value.
 """
 
 from __future__ import annotations
@@ -41,8 +41,9 @@ class WanCompletion(Completion):
         background: unknown environment pixels where the fused static background is known
             become control pixels before sampling (``completion.base.background_fill``), so the
             model generates only what nobody saw.
-        size: ``(width, height)`` the model generates at (``model_frame``), or None for the
-            control video's own.
+        size: ``(width, height)`` the model generates at (``model_frame``); None takes the
+            size the checkpoint was trained at (``CompletionModel.trained_size``) or, for a
+            checkpoint that does not record one, the control video's own.
     """
 
     name = "wan"
@@ -55,7 +56,7 @@ class WanCompletion(Completion):
         self.cm.to(self.device).modules().eval()
         self.sampler, self.feather, self.background = sampler, feather, background
         self.chunk = chunk or self.cm.preset.frames
-        self.size = size
+        self.size = size if size is not None else self.cm.trained_size
 
     def complete(self, frames: Iterable[ControlFrame], context: CompletionContext) -> Iterator[np.ndarray]:
         with torch.no_grad():

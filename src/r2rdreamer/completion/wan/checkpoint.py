@@ -64,7 +64,8 @@ def save(cm: CompletionModel, path: Path, extra: dict[str, Any] | None = None) -
     save_file(state, tmp / WEIGHTS)
     meta = {"preset": cm.preset.name, "transformer": cm.preset.transformer, "prediction": cm.preset.prediction,
             "step": cm.step, "trainable": cm.trainable, "lora": cm.lora,
-            "base": str(cm.base) if cm.base else None, **(extra or {})}
+            "base": str(cm.base) if cm.base else None,
+            "trained_size": list(cm.trained_size) if cm.trained_size else None, **(extra or {})}
     (tmp / META).write_text(json.dumps(meta, indent=1, default=list))
     old = path.with_name(f".{path.name}.old")
     if path.exists():
@@ -103,6 +104,7 @@ def check(path: Path) -> None:
                              f"'base')", str(path / META))
     elif meta.get("preset", "") not in PRESETS:
         raise InputError(f"unknown preset {meta.get('preset')!r}", str(path / META))
+    _trained_size(meta, path)
 
 
 def load(path: Path, device: str = "cpu") -> CompletionModel:
@@ -131,7 +133,19 @@ def load(path: Path, device: str = "cpu") -> CompletionModel:
         raise InputError(f"weights do not match the {cm.preset.name} preset{' of ' + where if where else ''} "
                          f"(missing {missing[:3]}, unexpected {unexpected[:3]})", str(path / WEIGHTS))
     cm.step, cm.trainable = int(meta.get("step", 0)), meta.get("trainable", "full")
+    cm.trained_size = _trained_size(meta, path)  # check() has refused a bad one
     return cm
+
+
+def _trained_size(meta: dict[str, Any], path: Path) -> tuple[int, int] | None:
+    """``checkpoint.json``'s ``trained_size`` ``[width, height]`` (px), or None where the
+    checkpoint predates the field."""
+    size = meta.get("trained_size")
+    if size is None:
+        return None
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)):
+        raise InputError(f"trained_size must be [width, height] in positive pixels, got {size!r}", str(path / META))
+    return int(size[0]), int(size[1])
 
 
 def _build_from_meta(meta: dict[str, Any], path: Path) -> CompletionModel:

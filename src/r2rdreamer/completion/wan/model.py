@@ -194,6 +194,7 @@ class CompletionModel:
     base: Path | None = None  # the pretrained folder this model was loaded from
     lora: dict[str, Any] | None = None  # ``lora.add_lora``'s settings when adapters are in
     trainable: str = "full"  # what training changes: full | control | lora
+    trained_size: tuple[int, int] | None = None  # (width, height) px of the frames it was trained on
 
     def modules(self) -> nn.ModuleDict:
         return nn.ModuleDict({"model": self.model, "codec": self.codec, "prompt": self.prompt})

@@ -132,6 +132,7 @@ def train(config: TrainConfig, log=print) -> CompletionModel:
         rng = np.random.default_rng([config.seed, step])
         batch = [load_pair(pairs_root, entries[int(i)]) for i in rng.integers(len(entries), size=config.batch)]
         target = np.stack([b["target"] for b in batch])
+        cm.trained_size = (target.shape[-2], target.shape[-3])
         holes = np.stack([b["holes"] for b in batch])
         control = target * ~holes[..., None]
         prompts = ["" if rng.random() < config.text_dropout else b["prompt"] for b in batch]
