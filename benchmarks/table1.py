@@ -50,7 +50,9 @@ weights of its lowest held-out loss (`policy train --patience --keep-best`), so 
 Datasets (`OUT/data/<size>/`) and checkpoints (`OUT/runs/<setting>/<task>_<cell>/`) stay
 under `--out`, so settings can share one `--out`. A task past its first revision names them
 with it (`build_bridge_r3_30`), so a new revision never reuses an earlier one's demos or
-policies, and an existing recording of another revision is refused.
+policies, and an existing recording of another revision is refused. An augmented dataset is
+handed back to `augment` each time, which reuses its own finished run and refuses one made
+with another completion checkpoint, config or seed.
 
     .venv/bin/python benchmarks/table1.py --out table1 [--tasks pot_food] [--cells 1,1+aug]
         [--num 200] [--variant long64] [--steps N] [--min-epochs 5] [--size WxH] [--seed 0] [--trials 32]
@@ -180,7 +182,8 @@ def workspace_run_config(source: Path, task_name: str, path: Path) -> Path:
 
 
 def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[Path, dict]:
-    """The training dataset of a cell (made when missing) and what to record about it."""
+    """The training dataset of a cell (made when missing; an augmented one checked by
+    ``augment`` itself) and what to record about it."""
     from r2rdreamer.sim.coverage import coverage, dataset_placements
     from r2rdreamer.sim.tasks import make_task, revision_tag
 
@@ -199,8 +202,10 @@ def cell_data(task: str, cell: str, root: Path, args, log: list[str]) -> tuple[P
             completion = ["--completion", "wan", "--completion-checkpoint", str(ckpt)]
             config = wan_run_config(config, learned["size"], data / f"{name}_workspace_wan.yaml")
         aug = data / f"{name}_{cell}{args.num}"
-        made(log, aug / "dataset", "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed",
-             str(args.seed), "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
+        # asked every time, not skipped where the dataset exists: augment reuses its own finished run and
+        # refuses one made with other arguments (another checkpoint, config or seed) instead of passing it off
+        cli(log, "augment", str(source), "--out", str(aug), "--num", str(args.num), "--seed", str(args.seed),
+            "--config", str(config), "--workers", "2", "--previews", "0", "--quiet", *completion)
         placements = dataset_placements(aug / "dataset")
         extra = {"num": args.num, "augmented": len(placements),
                  "coverage": round(coverage(make_task(task).evaluation_set(), placements,

@@ -337,12 +337,13 @@ def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_ima
         completion_checkpoint(source, tmp_path, "build_bridge", refused, [], table1.cli, table1.made)
     given = argparse.Namespace(policy_config=cropped, size="160x120", window=None, wan_checkpoint="ckpt")
     _, kept = completion_checkpoint(source, tmp_path, "build_bridge", given, [], table1.cli, table1.made)
-    assert kept["size"] is None  # a given checkpoint runs at the recording's size where the policy crops
+    assert kept["size"] is None  # a given checkpoint runs at its own trained size where the policy crops
     args = argparse.Namespace(policy_config=policy, size="160x120", window=None, wan_checkpoint=None, wan_steps=2,
                               wan_pairs=2, seed=0)
     log: list[str] = []
     ckpt, extra = completion_checkpoint(source, tmp_path, "build_bridge", args, log, table1.cli, table1.made)
-    assert json.loads((ckpt / "checkpoint.json").read_text())["step"] == 2
+    meta = json.loads((ckpt / "checkpoint.json").read_text())
+    assert meta["step"] == 2 and meta["trained_size"] == [24, 16]
     assert extra["size"] == [24, 16] and extra["steps"] == 2 and extra["trained_here"] and extra["pairs"] == 2
     pairs = tmp_path / "build_bridge_completion24x16" / "pairs2"
     from r2rdreamer.completion.wan.pairs import load_pair, read_index
@@ -360,3 +361,29 @@ def test_table1s_wan_cell_trains_its_completion_on_the_source_at_the_policys_ima
     assert made == {"editing": {"sampling": {"regions": {}}}, "completion": {"wan": {"size": [24, 16]}}}
     unsized = yaml.safe_load(wan_run_config(workspace, None, tmp_path / "ws_wan.yaml").read_text())
     assert unsized == {"editing": {"sampling": {"regions": {}}}}
+
+
+def test_table1_asks_augment_again_over_an_existing_dataset(tmp_path, monkeypatch):
+    """A ``1+aug`` cell whose augmented dataset exists still runs ``augment`` (which reuses its own
+    finished run, or refuses one made with another checkpoint, config or seed: tests/augment), so
+    a dataset is never reused on its existence alone."""
+    import argparse
+    from pathlib import Path
+
+    import r2rdreamer.sim.coverage as coverage
+    from r2rdreamer.sim.tasks import revision_tag
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import table1
+
+    calls: list[tuple[str, ...]] = []
+    monkeypatch.setattr(table1, "cli", lambda log, *args, **kw: calls.append(args) or "")
+    monkeypatch.setattr(table1, "recorded", lambda log, path, task, *args: path)
+    monkeypatch.setattr(table1, "workspace_run_config", lambda source, task, path: path)
+    monkeypatch.setattr(table1, "subset", lambda src, dst, count, extra=(): dst)
+    monkeypatch.setattr(coverage, "dataset_placements", lambda path: [])
+    monkeypatch.setattr(coverage, "coverage", lambda *args, **kw: 0.0)
+    aug = tmp_path / "data" / "64x64" / f"{revision_tag('pot_food')}_1+aug2"
+    (aug / "dataset").mkdir(parents=True)
+    table1.cell_data("pot_food", "1+aug", tmp_path, argparse.Namespace(size="64x64", seed=0, num=2), [])
+    assert len(calls) == 1 and calls[0][0] == "augment" and calls[0][calls[0].index("--out") + 1] == str(aug)
