@@ -4,6 +4,7 @@ previews, the simulator's verdict, worker-count determinism, resuming, and refus
 import dataclasses
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from _helpers import data_hashes, kill_then_resume
@@ -18,7 +19,7 @@ from r2rdreamer.augment.rundir import RunDir
 from r2rdreamer.sim.replay import Judge
 
 
-def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim_demo):
+def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim_demo, tmp_path, monkeypatch, capsys):
     ep, _ = sim_demo
     ds = LeRobotDataset("local/aug", root=run / "dataset", video_backend="pyav")
     assert ds.num_episodes == 2
@@ -49,11 +50,14 @@ def test_augment_writes_a_lerobot_dataset_previews_and_a_report(run, source, sim
         assert e.provenance.extra["augment"]["seed"] == 1
         result, _, _ = judge.replay(e)
         assert result.success, result.reason
-    # the same command again finds the finished run and writes nothing
+    # the same command again finds the finished run and writes nothing, nor asks for disk space
     before = data_hashes(run / "dataset")
+    monkeypatch.setattr("r2rdreamer.augment.limits.shutil.disk_usage", lambda path: SimpleNamespace(free=0))
     assert main(["augment", str(source), "--out", str(run), "--num", "2", "--seed", "1", "--previews", "1",
                  "--quiet"]) == 0
     assert data_hashes(run / "dataset") == before
+    assert main(["augment", str(source), "--out", str(tmp_path / "new"), "--num", "2", "--quiet"]) == 2
+    assert "GB free" in capsys.readouterr().err and not (tmp_path / "new").exists()
 
 
 def test_an_interrupted_run_resumes_without_duplicates(source, run, tmp_path, monkeypatch):

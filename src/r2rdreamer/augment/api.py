@@ -160,7 +160,10 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
         ep = reader.episode(i)
         check_source(ep, config, f"{src}: episode {i}")
         frames, first = max(frames, ep.num_frames), first or ep
-    if first is not None:
+    key = {**key_source, "episodes": indices, "num": num, "seed": seed, "completion": completion,
+           "config": config.digest(), "tool_version": __version__}
+    run = RunDir(out, key, config.output.format)
+    if first is not None and not run.finished():  # a finished run is handed back without new space
         cam = first.cameras[config.camera or next(iter(first.cameras))]
         demos = num * len(indices)
         check_disk(out, frames, tuple(config.output.size or cam.image_size), demos,
@@ -168,9 +171,6 @@ def _augment(src, out, num, seed, config, completion, workers, episodes, from_fo
     notes = calibration_warnings(first, config, str(src), urdf) if first is not None else []
     for note in notes:
         warn(note)
-    key = {**key_source, "episodes": indices, "num": num, "seed": seed, "completion": completion,
-           "config": config.digest(), "tool_version": __version__}
-    run = RunDir(out, key, config.output.format)
     t_start = time.perf_counter()
 
     def result(report: dict[str, Any], reused: bool) -> AugmentResult:

@@ -73,15 +73,24 @@ class RunDir:
             for partial in litter:
                 shutil.rmtree(partial, ignore_errors=True) if partial.is_dir() else partial.unlink(missing_ok=True)
             return True
-        if self.report.is_file() and (self.dataset.exists() or self.finished_report().get("produced") == 0):
-            if self.finished_report().get("run") != self.key:
-                raise InputError("holds the output of an augment run with other arguments; use another --out or "
-                                 "delete it", str(self.root))
+        if self.finished():
             return False
         if self.root.exists() and any(self.root.iterdir()):
             raise InputError("exists, is not empty and holds no augment run; use another --out", str(self.root))
         self.staging.mkdir(parents=True, exist_ok=True)
         write_text_whole(run_file, json.dumps(self.key, indent=1))
+        return True
+
+    def finished(self) -> bool:
+        """Whether ``DIR`` holds this run, finished (read only; ``InputError`` where it holds a
+        finished run of other arguments)."""
+        if (self.staging / RUN_FILE).is_file() or not self.report.is_file():
+            return False
+        if not (self.dataset.exists() or self.finished_report().get("produced") == 0):
+            return False
+        if self.finished_report().get("run") != self.key:
+            raise InputError("holds the output of an augment run with other arguments; use another --out or "
+                             "delete it", str(self.root))
         return True
 
     def finished_report(self) -> dict[str, Any]:
