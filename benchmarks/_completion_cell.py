@@ -40,11 +40,11 @@ def model_size(policy_config: Path | None, size: str, window: float | None = Non
 
 def completion_checkpoint(source: Path, data: Path, name: str, args, log: list[str], cli, made) -> tuple[Path, dict]:
     """The checkpoint folder a ``1+aug-wan`` cell of the task recorded in ``source`` augments with,
-    and what its summary keeps of it: ``--wan-checkpoint`` as given (run at the policy's size, or
-    where the policy crops, ``size`` None, at the checkpoint's ``trained_size``), or one trained here (``--wan-steps``
-    steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``), which a cropping policy
-    refuses. ``cli`` and ``made`` are table1's command runners, so every command lands in the
-    cell's ``log``."""
+    and what its summary keeps of it: ``--wan-checkpoint`` as given (run at the policy's size, or,
+    where the policy crops, ``size`` None, at the checkpoint's ``trained_size``), or one trained
+    here (``--wan-steps`` steps of batch 2 on ``--wan-pairs`` clips, seeded by ``--seed``), which
+    a cropping policy refuses. ``cli`` and ``made`` are table1's command runners, so every
+    command lands in the cell's ``log``."""
     size = model_size(args.policy_config, args.size, args.window)
     if args.wan_checkpoint is not None:
         given = Path(args.wan_checkpoint)
@@ -76,7 +76,8 @@ def training_figures(run: Path) -> dict:
 
 def wan_run_config(workspace: Path, size: list[int] | None, path: Path) -> Path:
     """The workspace run config (``workspace_run_config``'s) with the model's resolution added
-    (none: the model runs at the recording's)."""
+    (none: the model runs at its checkpoint's ``trained_size``, or the recording's where it
+    records none)."""
     settings = yaml.safe_load(workspace.read_text()) or {}
     if size is not None:
         settings.setdefault("completion", {}).setdefault("wan", {})["size"] = list(size)
